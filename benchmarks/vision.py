@@ -10,7 +10,8 @@ given beside).
 1. **Still trials** (the paper's Tables 5 and 6; then again with glare and camera shake): game-like boards (0, 1 or 2 cards face up, a
    few pairs removed), each seen once from a random camera pose, every cell analysed afresh
    (as ``brian vision detect`` does). ``identity_accuracy`` = face-up cards given their right
-   face; ``cell_accuracy`` = cells given the right state (and face); ``count_accuracy`` =
+   face; ``cell_accuracy`` = cells given the right state (and face), ``cells_misread`` those given
+   a wrong one (rather than reported occluded, "cannot see"); ``count_accuracy`` =
    frames with the right number of face-up cards, also per true count (Table 6); the same
    identity figure per grid cell (Table 5, at least ten face-up trials per cell). The same
    boards with a hand over them give ``occluded_recall`` (cells at least half under the hand
@@ -113,8 +114,8 @@ def still_trials(deck: Deck, db: KeypointDB, n: int, seed: int, hard: bool = Fal
     occl = [0, 0]
     hidden_wrong = 0
     hand_ident = [0, 0]
-    cpu_full, wall_full = [], []
-    no_board = 0
+    cpu_full, wall_full, cpu_find = [], [], []
+    no_board = misread = 0
     for k in range(n):
         faces = [deck.faces[i // 2] for i in range(N_CELLS)]
         rng.shuffle(faces)
@@ -138,6 +139,12 @@ def still_trials(deck: Deck, db: KeypointDB, n: int, seed: int, hard: bool = Fal
                          (r.passing_hand(layout.cell_centre(target), rng.uniform(0.3, 0.7), rng.random() < 0.5),))
             img = r.frame(Scene(tuple(faces), tuple(states), hands))
             a = FrameAnalyser(db, vs.sift, vs.board)
+            t0 = time.thread_time_ns()
+            found = a.find_board(img)
+            cpu_find.append((time.thread_time_ns() - t0) / 1e6)
+            if not found:
+                no_board += 1
+                continue
             t0, w0 = time.thread_time_ns(), time.perf_counter_ns()
             res = a.explain(img)
             cpu_full.append((time.thread_time_ns() - t0) / 1e6)
@@ -151,6 +158,8 @@ def still_trials(deck: Deck, db: KeypointDB, n: int, seed: int, hard: bool = Fal
                 for i, s in enumerate(states):
                     o = obs[i]
                     right = o.state == _EXPECT[s] and (s != "face_up" or o.face == faces[i])
+                    if not right and o.state != "occluded":
+                        misread += 1  # a definite wrong answer, not an "I cannot see it"
                     cells_ok[0] += right
                     cells_ok[1] += 1
                     if s == "face_up":
@@ -182,6 +191,7 @@ def still_trials(deck: Deck, db: KeypointDB, n: int, seed: int, hard: bool = Fal
         "identity_accuracy": ident[0] / max(1, ident[1]),
         "identity_instances": ident[1],
         "cell_accuracy": cells_ok[0] / max(1, cells_ok[1]),
+        "cells_misread": misread,
         "count_accuracy": sum(v[0] for v in counts.values()) / max(1, frames),
         "count_accuracy_by_up": {str(c): v[0] / max(1, v[1]) for c, v in counts.items()},
         "count_trials_by_up": {str(c): v[1] for c, v in counts.items()},
@@ -194,6 +204,8 @@ def still_trials(deck: Deck, db: KeypointDB, n: int, seed: int, hard: bool = Fal
         "ms_full_frame_p50": statistics.median(cpu_full),
         "ms_full_frame_p95": percentile(cpu_full, 95),
         "ms_full_frame_wall_p50": statistics.median(wall_full),
+        "ms_board_find_p50": statistics.median(cpu_find),
+        "ms_board_find_p95": percentile(cpu_find, 95),
     }
 
 
@@ -281,14 +293,17 @@ def report(fig: dict[str, Any]) -> None:
     rows = [
         ("still: identity_accuracy", "still", "identity_accuracy", "{:.4f}"),
         ("still: cell_accuracy", "still", "cell_accuracy", "{:.4f}"),
+        ("still: cells misread (not unknown)", "still", "cells_misread", "{}"),
         ("still: count_accuracy", "still", "count_accuracy", "{:.4f}"),
         ("still: count acc. 0 / 1 / 2 up", "still", "count_accuracy_by_up", None),
         ("still: occluded_recall", "still", "occluded_recall", "{:.3f}"),
         ("still: hidden cells read wrong", "still", "hidden_wrong", "{}"),
         ("still: identity with a hand", "still", "identity_precision_with_hand", "{:.4f}"),
         ("still: ms full frame p50 / p95", "still", None, None),
+        ("still: ms finding the board p50 / p95", "still", None, None),
         ("glare+shake: identity_accuracy", "hard", "identity_accuracy", "{:.4f}"),
         ("glare+shake: cell_accuracy", "hard", "cell_accuracy", "{:.4f}"),
+        ("glare+shake: cells misread (not unknown)", "hard", "cells_misread", "{}"),
         ("glare+shake: count acc. 0 / 1 / 2 up", "hard", "count_accuracy_by_up", None),
         ("glare+shake: hidden cells read wrong", "hard", "hidden_wrong", "{}"),
         ("glare+shake: frames, board not found", "hard", "frames_without_board", "{}"),
@@ -312,6 +327,8 @@ def report(fig: dict[str, Any]) -> None:
                 cells.append(f"{v['0']:.3f} / {v['1']:.3f} / {v['2']:.3f}")
             elif label.endswith("ms full frame p50 / p95"):
                 cells.append(f"{x['ms_full_frame_p50']:.1f} / {x['ms_full_frame_p95']:.1f}")
+            elif label.endswith("finding the board p50 / p95"):
+                cells.append(f"{x['ms_board_find_p50']:.1f} / {x['ms_board_find_p95']:.1f}")
             elif label.startswith("games: exact"):
                 cells.append(f"{x['games_exact']} / {x['games']}")
             elif "ms_per_frame" in label:

@@ -92,15 +92,20 @@ class FrameAnalyser:
             self.board_problem = None
             return
         try:
-            pose = self.finder.find(grey)
+            pose = self.finder.find(grey, all_markers=not periodic)
         except BoardNotFound as exc:
             if self.pose is None:
                 self.board_problem = f"board not found: {exc}"
             return
-        if self.pose is None or pose.shift_px(self.pose, self.layout) > 2.0:
+        shift = pose.shift_px(self.pose, self.layout) if self.pose is not None else 0.0
+        if self.pose is not None and pose.markers < self.pose.markers and shift < 8.0:
+            # A check with a marker hidden (a hand) fits less well; only a clear move counts then.
+            self.board_problem = None
+            self.counters["board_checked"] += 1
+            return
+        if self.pose is None or shift > 2.0:
             if self.pose is not None:
-                log.info("the board moved by %.1f px in the frame; re-analysing every cell",
-                         pose.shift_px(self.pose, self.layout))
+                log.info("the board moved by %.1f px in the frame; re-analysing every cell", shift)
                 self.counters["board_moved"] += 1
             else:
                 log.info("board found: %d markers, %.2f px rms", pose.markers, pose.rms_px)
@@ -207,12 +212,17 @@ class FrameAnalyser:
         return CellAnalysis(CellObservation(state="face_up", face=best.face, confidence=_unit(best.confidence)),
                             "sift", t, best)
 
+    def find_board(self, frame: np.ndarray) -> bool:
+        """Look for the board in ``frame`` (if its pose is not known yet); True when it is known."""
+        if self.pose is None:
+            grey = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+            self._find_board(grey, periodic=False)
+        return self.pose is not None
+
     def explain(self, frame: np.ndarray) -> list[CellAnalysis] | None:
         """A fresh analysis of every cell of ``frame`` with what decided each; None without a board."""
         bgr = frame if frame.ndim == 3 else cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
-        if self.pose is None:
-            self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=False)
-        if self.pose is None:
+        if not self.find_board(bgr):
             return None
         rect = self.top.warp(bgr, self.pose)
         grey = cv2.cvtColor(rect, cv2.COLOR_BGR2GRAY)

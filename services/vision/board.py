@@ -123,7 +123,7 @@ class MarkerFinder:
         wide.adaptiveThreshConstant = 3
         self._detectors = [cv2.aruco.ArucoDetector(dictionary, params), cv2.aruco.ArucoDetector(dictionary, wide)]
 
-    def _markers(self, gray: np.ndarray) -> dict[int, np.ndarray]:
+    def _markers(self, gray: np.ndarray, enough: int) -> dict[int, np.ndarray]:
         found: dict[int, np.ndarray] = {}
         attempts = [(d, gray, 1.0) for d in self._detectors]
         attempts.append((self._detectors[1], cv2.resize(gray, None, fx=2.0, fy=2.0, interpolation=cv2.INTER_CUBIC), 2.0))
@@ -133,17 +133,22 @@ class MarkerFinder:
                 for c, i in zip(corners, ids.ravel(), strict=True):
                     if int(i) in MARKER_IDS and int(i) not in found:
                         found[int(i)] = c.reshape(4, 2).astype(np.float64) / scale
-            if len(found) == len(MARKER_IDS):
+            if len(found) >= enough:
                 break
         return found
 
-    def find(self, gray: np.ndarray) -> BoardPose:
+    def find(self, gray: np.ndarray, all_markers: bool = True) -> BoardPose:
         """The board pose in a grey frame.
+
+        Args:
+            gray: The frame.
+            all_markers: Try every detector setting until all four markers are found (the most
+                accurate pose); False stops at ``min_markers`` (a quick check of a known pose).
 
         Raises:
             BoardNotFound: fewer than ``min_markers`` of the four markers are visible.
         """
-        found = self._markers(gray)
+        found = self._markers(gray, len(MARKER_IDS) if all_markers else self.min_markers)
         if len(found) < self.min_markers:
             raise BoardNotFound(
                 f"{len(found)} of the 4 board markers visible (ids {sorted(found)}); need {self.min_markers}"

@@ -7,6 +7,7 @@ import pytest
 
 from common.game import N_CELLS
 from services.vision.board import BoardLayout, BoardNotFound, BoardPose, MarkerFinder, TopDown, pose_from_corners
+from services.vision.config import RendererSettings
 from services.vision.render.camera import CameraPose
 from services.vision.render.hand import Hand
 from tests.unit.vision.support import POSES, dealt, render
@@ -32,6 +33,17 @@ def test_the_board_is_found_with_one_marker_under_a_hand(default_deck) -> None:
     found = MarkerFinder(LAYOUT).find(img[..., 1])
     assert found.markers == 3
     assert found.shift_px(BoardPose(r.image_from_board), LAYOUT) < 2.0
+
+
+def test_a_far_blurred_dim_view_is_found_by_the_second_try(default_deck) -> None:
+    """Small, soft markers defeat ArUco's default thresholding; the wider settings find them."""
+    pose = RendererSettings(tilt_deg=28.0, yaw_deg=165.0, distance_mm=570.0, look_dy_mm=0.0, blur_sigma=1.3,
+                            jpeg_quality=57, noise_sigma=2.5, light_gradient=0.58, brightness=0.82)
+    img, r = render(default_deck, pose, dealt(default_deck, 0), ("face_down",) * N_CELLS, seed=0)
+    found = MarkerFinder(LAYOUT).find(img[..., 1])
+    assert found.markers >= 3
+    true = BoardPose(r.image_from_board)
+    assert np.abs(found.project(LAYOUT.cell_centres()) - true.project(LAYOUT.cell_centres())).max() < 2.0
 
 
 def test_no_board_in_view_says_how_many_markers_were_seen() -> None:
