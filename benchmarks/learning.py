@@ -16,7 +16,8 @@ the terms):
    ``steps_per_s`` (training throughput in these runs), and the episodes until each learner's
    smoothed curve reaches the rule policy's return on the same evaluation games.
 3. Every trained learner and the backbone's rule policy on the same seeded test games (a
-   third, disjoint set): mean return and undesired actions per game.
+   third, disjoint set): mean return, undesired actions, interactions and help questions asked
+   per game.
 
 The sweep (``--sweep``) runs one grid for both learners: constant alpha (``SWEEP_ALPHAS``) x
 per-episode epsilon decay (``SWEEP_DECAYS``) x initial table value (``SWEEP_INITS``). A
@@ -67,7 +68,7 @@ from services.deliberation.training import (
 )
 
 BENCHMARK = "learning"
-SWEEP_ALPHAS = (0.025, 0.05, 0.1, 0.2, 0.4)
+SWEEP_ALPHAS = (0.0125, 0.025, 0.05, 0.1, 0.2, 0.4)
 SWEEP_DECAYS = (0.98, 0.99, 0.995, 0.998, 0.999, 0.9995, 0.99975)
 SWEEP_INITS = (0.0, 1.0)
 SWEEP_SEEDS = (100, 101)
@@ -240,6 +241,7 @@ def algorithm_figures(results: Sequence[RunResult], rule_eval_return: float) -> 
         out["test_return_per_seed"] = [round(t.mean_return, 2) for t in tests]
         out["test_undesired"] = round(statistics.fmean(t.undesired for t in tests), 3)
         out["test_steps"] = round(statistics.fmean(t.steps for t in tests), 1)
+        out["test_questions"] = round(statistics.fmean(t.questions for t in tests), 2)
     return out
 
 
@@ -276,6 +278,10 @@ def figures(plan: Plan, results: Sequence[RunResult], rule_eval: EvalResult, rul
             "rule_undesired_per_game": round(rule_test.undesired, 3),
             "rule_steps": round(rule_test.steps, 1),
             "maxq_steps": m.get("test_steps"),
+            "flat_steps": f.get("test_steps"),
+            "maxq_questions_per_game": m.get("test_questions"),
+            "flat_questions_per_game": f.get("test_questions"),
+            "rule_questions_per_game": round(rule_test.questions, 2),
         },
         "rule_eval_return": round(rule_eval.mean_return, 2),
         "bar": {
@@ -316,11 +322,14 @@ def render(fig: dict[str, Any], console: Console) -> None:
     console.print(t)
     console.print(f"speedup (flat / MAXQ episodes to converge): {_fmt(fig['speedup'])}; bar: {fig['bar']}")
     p = fig["policy_vs_rule"]
-    t2 = Table("policy", "return per game", "undesired actions per game",
+    t2 = Table("policy", "return per game", "undesired actions per game", "interactions", "questions asked",
                title=f"on the same {p['games']} seeded test games")
-    t2.add_row("MAXQ-Q (trained, each seed)", _fmt(p["maxq_return"]), _fmt(p["maxq_undesired_per_game"]))
-    t2.add_row("flat Q (trained, each seed)", _fmt(p["flat_return"]), _fmt(p["flat_undesired_per_game"]))
-    t2.add_row("rule policy", _fmt(p["rule_return"]), _fmt(p["rule_undesired_per_game"]))
+    t2.add_row("MAXQ-Q (trained, each seed)", _fmt(p["maxq_return"]), _fmt(p["maxq_undesired_per_game"]),
+               _fmt(p["maxq_steps"]), _fmt(p["maxq_questions_per_game"]))
+    t2.add_row("flat Q (trained, each seed)", _fmt(p["flat_return"]), _fmt(p["flat_undesired_per_game"]),
+               _fmt(p["flat_steps"]), _fmt(p["flat_questions_per_game"]))
+    t2.add_row("rule policy", _fmt(p["rule_return"]), _fmt(p["rule_undesired_per_game"]), _fmt(p["rule_steps"]),
+               _fmt(p["rule_questions_per_game"]))
     console.print(t2)
     console.print(f"total {fig['total_s']} s")
 

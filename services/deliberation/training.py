@@ -128,10 +128,11 @@ class LearnerSettings:
         return f"alpha={self.alpha:g} decay={self.epsilon_decay:g} init={self.initial_value:g}"
 
 
-# Chosen by the sweep of ``python -m benchmarks.learning --sweep`` (docs/task-graph.md).
-MAXQ_STAGE1 = LearnerSettings(alpha=0.2, epsilon_decay=0.98)
+# Chosen by the sweep of ``python -m benchmarks.learning --sweep``, the same grid for both
+# (docs/task-graph.md, "The sweep").
+MAXQ_STAGE1 = LearnerSettings(alpha=0.05, epsilon_decay=0.995, initial_value=1.0)
 """MAXQ-Q's stage-1 hyper-parameters."""
-FLAT_STAGE1 = LearnerSettings(alpha=0.2, epsilon_decay=0.998)
+FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0)
 """Flat Q-learning's stage-1 hyper-parameters."""
 
 
@@ -163,6 +164,7 @@ class EvalResult:
         undesired: Mean number of undesired actions per game.
         steps: Mean number of primitive actions (interactions) per game.
         truncated: Share of games cut by the step limit.
+        questions: Mean number of help questions the person asked per game.
         returns: The per-game returns.
     """
 
@@ -170,6 +172,7 @@ class EvalResult:
     undesired: float
     steps: float
     truncated: float
+    questions: float = 0.0
     returns: tuple[float, ...] = ()
 
 
@@ -238,13 +241,15 @@ def make_agent(algorithm: Algorithm, settings: LearnerSettings, seed: int,
     raise ValueError(f"algorithm is one of {list(ALGORITHMS)}, not {algorithm!r}")
 
 
-def _summarise(returns: list[float], undesired: list[int], steps: list[int], truncated: list[bool]) -> EvalResult:
+def _summarise(returns: list[float], undesired: list[int], steps: list[int], truncated: list[bool],
+               questions: list[int]) -> EvalResult:
     n = len(returns)
     return EvalResult(
         mean_return=sum(returns) / n,
         undesired=sum(undesired) / n,
         steps=sum(steps) / n,
         truncated=sum(truncated) / n,
+        questions=sum(questions) / n,
         returns=tuple(returns),
     )
 
@@ -259,14 +264,15 @@ def evaluate_agent(agent: MaxQAgent | FlatQAgent, env: MemoryGameAssistEnv, seed
     """
     if not seeds:
         raise ValueError("evaluate_agent needs at least one game seed")
-    returns, undesired, steps, truncated = [], [], [], []
+    returns, undesired, steps, truncated, questions = [], [], [], [], []
     for seed in seeds:
         stats = agent.run_episode(env, learn=False, explore=False, seed=seed)
         returns.append(stats.episode_return)
         undesired.append(env.stats["undesired"])
         steps.append(stats.steps)
         truncated.append(stats.truncated)
-    return _summarise(returns, undesired, steps, truncated)
+        questions.append(env.stats["questions"])
+    return _summarise(returns, undesired, steps, truncated, questions)
 
 
 def evaluate_rule_policy(env: MemoryGameAssistEnv, seeds: Sequence[int]) -> EvalResult:
@@ -279,7 +285,7 @@ def evaluate_rule_policy(env: MemoryGameAssistEnv, seeds: Sequence[int]) -> Eval
     if not seeds:
         raise ValueError("evaluate_rule_policy needs at least one game seed")
     policy = RuleTaskPolicy()
-    returns, undesired, steps, truncated = [], [], [], []
+    returns, undesired, steps, truncated, questions = [], [], [], [], []
     for seed in seeds:
         obs, _ = env.reset(seed=seed)
         total, n, done, cut = 0.0, 0, False, False
@@ -292,7 +298,8 @@ def evaluate_rule_policy(env: MemoryGameAssistEnv, seeds: Sequence[int]) -> Eval
         undesired.append(env.stats["undesired"])
         steps.append(n)
         truncated.append(bool(cut))
-    return _summarise(returns, undesired, steps, truncated)
+        questions.append(env.stats["questions"])
+    return _summarise(returns, undesired, steps, truncated, questions)
 
 
 ProgressCallback = Callable[[int, float | None], None]
@@ -488,8 +495,8 @@ def plot_curves(curves: Sequence[Curve], path: Path, *, rule_return: float | Non
         conv = convergence_episode(xs, mean)
         if conv:
             ax.axvline(conv, color=colour, linestyle=":", linewidth=1)
-            ax.annotate(f"converged: {conv}", (conv, 0.02), xycoords=("data", "axes fraction"), color=colour,
-                        rotation=90, fontsize=8, ha="right", va="bottom")
+            ax.annotate(f"converged: {conv}", (conv, 0.98), xycoords=("data", "axes fraction"), color=colour,
+                        rotation=90, fontsize=8, ha="right", va="top")
         tail = mean[len(mean) // 2:]
         lows.append(min(tail) if tail else min(mean))
     if rule_return is not None:
