@@ -5,10 +5,11 @@ new state; occluded (or low-confidence) frames neither confirm nor break a chang
 keeps its last believed state. Events are derived from believed changes, so each is published
 once, and only when stable.
 
-With ``group_frames`` > 0, a card turned back or taken away while the other face-up card is
-still changing (hidden by the hand, or part-way to the same new state) waits up to that many
-frames for it, so the two cards of one move make one event. With 0 (the default) events are
-grouped only within a frame.
+With ``group_frames`` > 0 (6 by default, as in the service's config), a card turned back or
+taken away while the other face-up card is still changing (hidden by the hand, or part-way to
+the same new state) waits up to that many frames for it, so the two cards of one move make one
+event even when a hand hides one of them for a frame. With 0, events are grouped only within a
+frame.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class BoardTracker:
 
     stable_frames: int = 3
     min_confidence: float = 0.5
-    group_frames: int = 0
+    group_frames: int = 6
     cells: list[_Cell] = field(default_factory=lambda: [_Cell() for _ in range(N_CELLS)])
     inconsistent: int = 0
     _pending: dict[str, list[tuple[int, str | None, float]]] = field(default_factory=dict)

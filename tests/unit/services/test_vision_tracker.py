@@ -176,8 +176,6 @@ def test_removing_a_pair_emits_pair_removed_once(tracker: BoardTracker) -> None:
     assert [(e.event, set(e.cells), e.faces) for e in events] == [("pair_removed", {0, 8}, ("apple", "apple"))]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: tracker.py _events: a pair whose two cards confirm in different "
-                   "frames (one briefly under a hand) is reported as two one-card pair_removed events")
 def test_a_pair_removed_while_a_hand_hides_one_card_for_a_frame_is_reported_once_with_both_cards(
     tracker: BoardTracker,
 ) -> None:
@@ -186,8 +184,6 @@ def test_a_pair_removed_while_a_hand_hides_one_card_for_a_frame_is_reported_once
     assert [(e.event, set(e.cells)) for e in events] == [("pair_removed", {0, 8})]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: tracker.py _events: an unmatched pair whose two cards confirm face "
-                   "down in different frames is reported as two one-card cards_flipped_back events")
 def test_a_pair_flipped_back_while_a_hand_hides_one_card_for_a_frame_is_reported_once_with_both_cards(
     tracker: BoardTracker,
 ) -> None:
@@ -365,11 +361,6 @@ def test_a_whole_simulated_game_is_reported_exactly_as_the_person_played_it(seed
     assert_replayed(expected, got, board, tracker)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: tracker.py _events groups only cells confirmed in the same frame; a hand hiding one "
-    "card of a two-card move for one frame splits one removal/flip-back into two one-cell events",
-)
 def test_a_whole_game_filmed_with_a_hand_passing_anytime_is_reported_exactly_as_played() -> None:
     for seed in range(4):
         expected, got, board, tracker = play_and_film(seed, passing_hand_anytime(random.Random(1000 + seed)))
