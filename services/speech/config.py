@@ -95,6 +95,10 @@ class SimAudioSettings(Section):
         snr_db: Signal-to-noise ratio over the speech.
         lead_s: Noise before the speech (world seconds).
         tail_s: Noise after it (longer than the endpointing window).
+        robot_echo_db: The robot's own speech as the microphone hears it, in dB relative to the
+            person's (loudspeakers sit closer to the microphone than the person: 0 to +6 is
+            typical); None (the default): the simulated microphone does not hear the robot.
+        robot_voice: The espeak-ng voice of that echo, as ``name/wpm/pitch``.
         cache_dir: Where synthesised speech is cached (default ``~/.cache/brian``).
     """
 
@@ -104,7 +108,17 @@ class SimAudioSettings(Section):
     snr_db: float = Field(default=30.0, ge=-10.0, le=80.0)
     lead_s: float = Field(default=0.4, ge=0.1, le=5.0)
     tail_s: float = Field(default=0.8, ge=0.4, le=5.0)
+    robot_echo_db: float | None = Field(default=None, ge=-40.0, le=20.0)
+    robot_voice: str = "en-us/175/50"
     cache_dir: Path | None = None
+
+    @field_validator("robot_voice")
+    @classmethod
+    def _robot_voice_parses(cls, v: str) -> str:
+        from services.speech.tts import Voice
+
+        Voice.parse(v)
+        return v
 
     @field_validator("voices")
     @classmethod
@@ -116,6 +130,22 @@ class SimAudioSettings(Section):
         for spec in v:
             Voice.parse(spec)
         return v
+
+
+class OwnVoiceSettings(Section):
+    """Ignoring what the microphone hears of the robot's own voice (services/speech/own_voice.py).
+
+    Attributes:
+        ignore: ``auto`` (the default): when the source can hear the robot (a microphone; the
+            ``sim`` source with ``robot_echo_db`` set); ``always``; ``never``.
+        tail_s: Echo after the robot's last sample that still counts as its voice (world s).
+        max_overlap: An utterance more than this share of which fell while the robot was
+            speaking is dropped (counted ``own_voice_ignored``) rather than published.
+    """
+
+    ignore: Literal["auto", "always", "never"] = "auto"
+    tail_s: float = Field(default=0.3, ge=0.0, le=5.0)
+    max_overlap: float = Field(default=0.5, ge=0.0, le=1.0)
 
 
 class SpeechSettings(Section):
@@ -150,6 +180,7 @@ class SpeechSettings(Section):
         microphone: The ``microphone`` source.
         wav: The ``wav`` source.
         sim_audio: The ``sim`` source.
+        own_voice: Ignoring the robot's own voice (``pocketsphinx``).
     """
 
     recognizer: str = "sim"
@@ -170,6 +201,7 @@ class SpeechSettings(Section):
     microphone: MicrophoneSettings = Field(default_factory=MicrophoneSettings)
     wav: WavSettings = Field(default_factory=WavSettings)
     sim_audio: SimAudioSettings = Field(default_factory=SimAudioSettings)
+    own_voice: OwnVoiceSettings = Field(default_factory=OwnVoiceSettings)
 
 
 class SpeechConfig(ServiceConfig):

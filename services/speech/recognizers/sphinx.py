@@ -6,6 +6,9 @@ loop, which publishes each one when a real-time recogniser would have had it: at
 of the endpoint in its stream's clock (world time for the simulated person) plus the time the
 decoder took to finish. A result the worker is late with (the CPU fell behind a high time scale)
 is published at once and counted in status.
+
+When the source can hear the robot (``speech.own_voice``), an utterance that fell mostly while
+the robot was speaking is dropped and counted (``own_voice_ignored``): see ``own_voice.py``.
 """
 
 from __future__ import annotations
@@ -25,10 +28,14 @@ import numpy as np
 
 from common.clock import WorldClock
 from common.config import ConfigError
+from common import topics
+from common.messages.actuation import ActionStatus
+from common.messages.base import Envelope
 from common.messages.speech import Utterance
 from services.speech.audio import AudioError
 from services.speech.config import SpeechSettings
 from services.speech.decoder import DecoderError
+from services.speech.own_voice import OwnVoice
 from services.speech.patterns import PatternError
 from services.speech.pipeline import Pipeline, Recognised
 from services.speech.sources import SOURCES
@@ -82,6 +89,11 @@ class SphinxRecognizer:
         self._late_world_s: deque[float] = deque(maxlen=500)
         self._logged: dict[str, int] = {}
         self.source = SOURCES.load(settings.source)(self, settings, seed=rng.getrandbits(32))
+        ov = settings.own_voice
+        on = ov.ignore == "always" or (ov.ignore == "auto" and self.source.hears_robot)
+        self.own_voice = OwnVoice(clock.time_scale, ov.tail_s) if on else None
+        if self.own_voice is not None:
+            service.add_handler(topics.ACTUATION_ACTIONS, self._on_robot_action)  # type: ignore[attr-defined]
 
     # -- the host of the source ------------------------------------------------------------------
     def submit(self, chunk: Chunk) -> None:
@@ -199,8 +211,23 @@ class SphinxRecognizer:
             self._count("late_results")
         self._publish(utt, stream, rec)
 
+    def _on_robot_action(self, msg: ActionStatus, env: Envelope) -> None:
+        assert self.own_voice is not None
+        self.own_voice.on_action(msg)
+
     def _publish(self, utt: Utterance, stream: Stream, rec: Recognised) -> None:
         self._latency_world_s.append((time.time_ns() - utt.end_ns) / 1e9 * stream.scale)
+        robot = bool(stream.meta.get("robot"))
+        if self.own_voice is not None:
+            share = self.own_voice.overlap(utt.start_ns, utt.end_ns)
+            if share > self.settings.own_voice.max_overlap:
+                self._count("own_voice_ignored")
+                if not robot and "intent" in stream.meta:
+                    self._count("sim_truth.person_ignored")  # the simulated person spoke over the robot
+                log.debug("speech: ignored an utterance %.0f %% inside the robot's own speech", 100 * share)
+                return
+        if robot:
+            self._count("sim_truth.own_voice_heard")  # published: the robot took its own voice for the person's
         truth = stream.meta.get("intent")
         if truth is not None:
             top = utt.hypotheses[0] if utt.hypotheses else None

@@ -113,6 +113,11 @@ class AudioSource:
         self.settings = settings
         self.seed = seed
 
+    @property
+    def hears_robot(self) -> bool:
+        """Whether this source's audio can contain the robot's own voice (a room microphone)."""
+        return False
+
     def start(self) -> None:
         """Begin delivering audio."""
 

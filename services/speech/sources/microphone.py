@@ -70,6 +70,7 @@ class MicrophoneSource(AudioSource):
     """Streams the microphone into the recogniser."""
 
     name = "microphone"
+    hears_robot = True  # type: ignore[assignment]  # the robot's loudspeaker is in the same room
 
     def __init__(self, host: AudioHost, settings: SpeechSettings, seed: int = 0, sd: Any = None) -> None:
         """Args:

@@ -6,6 +6,11 @@ new speaker per game, drawn from ``sim_audio.voices``), padded with noise and mi
 time, at the time scale's speed, so the result is published at the world time a real-time
 recogniser would have it. Synthesis runs on the recogniser's thread, not the service loop.
 All utterances share one acoustic channel (the simulated room), as a microphone's would.
+
+With ``sim_audio.robot_echo_db`` set, the simulated microphone also hears the robot: every
+behaviour actuation starts with speech (``actuation/actions``) is synthesised in
+``sim_audio.robot_voice`` at its wall start time, that many dB relative to the person's speech,
+in the same room noise; such streams carry ``robot=True`` in their meta.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import numpy as np
 
 from common import topics
 from common.messages.base import Envelope
+from common.messages.actuation import ActionStatus
 from common.messages.deliberation import GameEvent
 from common.messages.sim import PersonAct, WorldBoard
 from services.speech.noise import Babble, mix, pad, seeded, white
@@ -45,9 +51,18 @@ class SimPersonSource(AudioSource):
         self._said = 0
         self._deck: list[str] | None = None
         self._babble: Babble | None = None
+        self.robot_voice = Voice.parse(self.audio.robot_voice)
+        self.echoes = 0
         host.add_handler(topics.SIM_ACTS, self._on_act)
         host.add_handler(topics.DELIB_GAME, self._on_game)
         host.add_handler(topics.SIM_BOARD, self._on_board)
+        if self.audio.robot_echo_db is not None:
+            host.add_handler(topics.ACTUATION_ACTIONS, self._on_robot_action)
+
+    @property
+    def hears_robot(self) -> bool:
+        """True when the simulated microphone hears the robot (``robot_echo_db`` set)."""
+        return self.audio.robot_echo_db is not None
 
     def new_speaker(self) -> Voice:
         """Draw this game's voice."""
@@ -74,9 +89,21 @@ class SimPersonSource(AudioSource):
         self._said += 1
         self.host.submit(Chunk(stream, lambda: self.render(text, voice, n), end=True))
 
-    def render(self, text: str, voice: Voice, n: int = 0) -> np.ndarray:
-        """The audio of utterance number ``n``: speech in noise, padded (recogniser thread)."""
-        speech = self.synth.speak(text, voice)
+    def _on_robot_action(self, msg: ActionStatus, env: Envelope) -> None:
+        if msg.status != "started" or msg.audio_start_ns is None or not msg.utterance.strip():
+            return
+        scale = self.host.clock.time_scale
+        stream = Stream.new(msg.audio_start_ns - int(self.audio.lead_s / scale * 1e9), scale, "sim-room",
+                            robot=True, text=msg.utterance)
+        n, text = self._said, msg.utterance
+        self._said += 1
+        self.echoes += 1
+        gain = 10 ** ((self.audio.robot_echo_db or 0.0) / 20)
+        self.host.submit(Chunk(stream, lambda: self.render(text, self.robot_voice, n, gain), end=True))
+
+    def render(self, text: str, voice: Voice, n: int = 0, gain: float = 1.0) -> np.ndarray:
+        """The audio of utterance number ``n``: speech (times ``gain``) in noise, padded (recogniser thread)."""
+        speech = self.synth.speak(text, voice) * gain
         x = pad(speech, self.audio.lead_s, self.audio.tail_s)
         rng = seeded(self.seed, n)
         if self.audio.noise == "babble":
@@ -85,7 +112,7 @@ class SimPersonSource(AudioSource):
             noise = self._babble(len(x), rng)
         else:
             noise = white(len(x), rng)
-        y = mix(x, noise, self.audio.snr_db)
+        y = mix(x, noise, self.audio.snr_db + 20 * np.log10(gain))
         return y / max(1.0, float(np.max(np.abs(y))) / 0.99)
 
     def notes(self) -> list[str]:

@@ -18,10 +18,12 @@ import pytest
 from common import topics
 from common.clock import WorldClock
 from common.config import ConfigError
+from common.messages.actuation import ActionStatus
 from common.messages.deliberation import GameEvent
 from common.messages.sim import PersonAct, WorldBoard
 from services.speech.audio import write_wav
-from services.speech.config import SimAudioSettings, SpeechSettings, WavSettings
+from services.speech.audio import RATE
+from services.speech.config import OwnVoiceSettings, SimAudioSettings, SpeechSettings, WavSettings
 from services.speech.recognizers import RECOGNIZERS
 from services.speech.recognizers.sphinx import SphinxRecognizer
 from services.speech.sources.base import Chunk, Stream
@@ -160,6 +162,59 @@ def test_a_result_the_worker_is_late_with_is_published_at_once_and_counted(sim_s
         rec.close()
     assert svc.counters["late_results"] == 1 and svc.timers == []
     assert any("late" in n for n in rec.notes())
+
+
+ROBOT_LINE = "Please answer yes or no."
+
+
+def robot_says(rec: SphinxRecognizer, svc: FakeService, t_ns: int, scale: float = 20.0) -> None:
+    """Actuation's report of the robot starting to say ROBOT_LINE at wall time ``t_ns``."""
+    audio_s = len(rec.source.synth.speak(ROBOT_LINE, rec.source.robot_voice)) / RATE
+    svc.deliver(topics.ACTUATION_ACTIONS, ActionStatus(command_id="c1", status="started", utterance=ROBOT_LINE,
+                                                       t_ns=t_ns, audio_s=audio_s, audio_start_ns=t_ns))
+    svc.deliver(topics.ACTUATION_ACTIONS, ActionStatus(command_id="c1", status="completed",
+                                                       t_ns=t_ns + int(audio_s / scale * 1e9)))
+
+
+def echo_settings(sim_settings: SpeechSettings, ignore: str) -> SpeechSettings:
+    audio = sim_settings.sim_audio.model_copy(update={"robot_echo_db": 0.0})
+    return sim_settings.model_copy(update={"sim_audio": audio, "own_voice": OwnVoiceSettings(ignore=ignore)})
+
+
+def test_without_the_gate_the_robot_takes_its_own_words_for_a_request(sim_settings) -> None:
+    """The failure the gate exists for: grammar recognition forces the robot's voice into the grammar."""
+    rec, svc, got = make(echo_settings(sim_settings, "never"))
+    assert rec.own_voice is None
+    rec.start()
+    try:
+        robot_says(rec, svc, time.time_ns())
+        svc.run_until(lambda: got)
+    finally:
+        rec.close()
+    assert svc.counters["sim_truth.own_voice_heard"] == 1 and svc.counters["own_voice_ignored"] == 0
+    assert not got[0].rejected  # "Please answer yes or no." comes out as a help request
+
+
+def test_what_the_robot_says_is_ignored_and_the_person_after_it_is_heard(sim_settings) -> None:
+    rec, svc, got = make(echo_settings(sim_settings, "auto"))
+    assert rec.own_voice is not None  # auto: the simulated room hears the robot
+    rec.start()
+    try:
+        t0 = time.time_ns()
+        robot_says(rec, svc, t0)
+        say(svc, "Yes.", "yes", {}, t_ns=t0 + int(3.0 / 20 * 1e9))  # 3 world s later
+        svc.run_until(lambda: got)
+    finally:
+        rec.close()
+    assert svc.counters["own_voice_ignored"] == 1 and svc.counters["sim_truth.own_voice_heard"] == 0
+    assert len(got) == 1 and got[0].hypotheses[0].intent == "yes"
+
+
+def test_the_gate_is_on_by_default_only_for_a_source_that_hears_the_room(sim_settings) -> None:
+    assert make(sim_settings)[0].own_voice is None  # the sim person's audio alone: no robot in it
+    assert make(echo_settings(sim_settings, "auto"))[0].own_voice is not None
+    always = sim_settings.model_copy(update={"own_voice": OwnVoiceSettings(ignore="always")})
+    assert make(always)[0].own_voice is not None
 
 
 def test_wav_files_play_one_after_another_and_a_bad_one_is_skipped(tmp_path) -> None:
