@@ -29,14 +29,20 @@ Figures (all from the moment the baseline is ready until the last pair is remove
 - user-state accuracy per state: for each true state, the share of grid points where
   ``services.deliberation.user_state.fuse(arousal, last round matched)`` names it (recall),
   against the paper's 82.8 / 81.2 / 76.7 / 80.3 % (excited / pleased / neutral / stressed).
-  ``continuous`` fuses the latest sample at every grid point; ``held`` is what deliberation
-  holds today: the state fused at the last round outcome, kept until the next one.
+  This is the state deliberation holds: it re-fuses on every heart-rate sample and at every
+  round outcome. ``confusion`` counts grid points by (true, fused) state; ``error_causes``
+  splits the wrong ones by :data:`CAUSES`. ``at_decision_accuracy`` scores only the moments
+  the stand-in robot decides (round outcomes, requests, idle time-outs) and
+  ``at_outcome_accuracy`` only the round outcomes.
 
 Pipeline variants compared: the paper's literal rule, the project default (the paper plus the
 artefact filter), smoothing and debounce options, and two ceilings that no sensor can reach:
 a perfect sensor (the noise-free heart rate, still with drift, wander and respiratory
 arrhythmia) and an instant, noise-free sensor (only the rise that stress and excitement
-cause, with no lag). The last line printed is one JSON object with every figure.
+cause, with no lag). Two more rows run the default pipeline on other simulated people (a
+sensitivity of the person model, not a setting): people who feel aroused from the paper's
+5 bpm rise, and people whose heart follows arousal three times more slowly. The last line
+printed is one JSON object with every figure.
 """
 
 from __future__ import annotations
@@ -88,12 +94,15 @@ class Variant:
         sensor: ``clip`` (the simulated ear clip), ``perfect`` (noise- and artefact-free heart
             rate) or ``instant`` (resting rate plus the arousal rise, no lag, no noise).
         note: What the row is.
+        person: Changes to every person profile (a sensitivity of the person model, not a
+            pipeline setting), as ``PersonProfile.with_changes`` takes them.
     """
 
     name: str
     pipeline: PipelineConfig
     sensor: Sensor = "clip"
     note: str = ""
+    person: tuple[tuple[str, float], ...] = ()
 
 
 VARIANTS = (
@@ -106,7 +115,22 @@ VARIANTS = (
     Variant("ceiling_instant", PipelineConfig(), "instant", note="default on lag- and noise-free arousal rise (a ceiling)"),
     Variant("ceiling_instant_6bpm", PipelineConfig(arousal_threshold_bpm=6.0), "instant",
             note="diagnostic only: the instant ceiling with the simulator's hidden 6 bpm threshold"),
+    # Sensitivities of the person model (the default pipeline on other simulated people).
+    Variant("person_feels_5bpm", PipelineConfig(),
+            person=(("stress_threshold", math.sqrt(5.0 / 45.0)), ("excitement_threshold", math.sqrt(5.0 / 25.0))),
+            note="people who feel aroused from a 5 bpm rise (the paper's threshold) instead of 6"),
+    Variant("person_slow_heart", PipelineConfig(), person=(("hr_response_tau_s", 6.0),),
+            note="people whose heart follows arousal with tau 6 s (vision_physio.md s6) instead of 2 s"),
 )
+
+CAUSES = ("threshold", "lag", "physiology", "sensor")
+"""Why a grid point's arousal was judged wrongly, checked in this order (:func:`_cause`):
+``threshold``: even the rise that stress and excitement drive, read at once and without noise,
+is on the other side of the pipeline's threshold from the person's felt arousal;
+``lag``: the heart has not yet followed that rise (or has not come down yet);
+``physiology``: the noise-free heart rate against the baseline (drift, wander, respiratory
+arrhythmia, a baseline taken on a high or low moment) is on the wrong side;
+``sensor``: what is left: sensor noise, spikes and dropouts, and the pipeline's own filtering."""
 
 
 @dataclass
@@ -119,6 +143,7 @@ class Point:
     lost: bool
     matched: bool | None
     held: str
+    cause: str = ""
 
 
 @dataclass
@@ -129,36 +154,49 @@ class Game:
     seed: int
     points: list[Point] = field(default_factory=list)
     outcomes: list[tuple[str, str]] = field(default_factory=list)
+    decisions: list[tuple[str, str]] = field(default_factory=list)
+    outcome_times: list[float] = field(default_factory=list)
     duration_s: float = 0.0
     rounds: int = 0
 
 
 def _instant_hr(p: PersonProfile, person: SimulatedPerson, t: float) -> float:
-    k = p.hr_arousal_exponent
-    return p.resting_hr_bpm + p.stress_hr_gain_bpm * person.stress_at(t) ** k + \
-        p.excitement_hr_gain_bpm * person.excitement_at(t) ** k
+    return p.resting_hr_bpm + person.arousal_rise_at(t)
+
+
+def _cause(truth_high: bool, threshold: float, rise: float, lagged: float, true_delta: float | None) -> str:
+    """The first of :data:`CAUSES` that explains a wrong arousal reading."""
+    if (rise > threshold) != truth_high:
+        return "threshold"
+    if (lagged > threshold) != truth_high:
+        return "lag"
+    if true_delta is not None and (true_delta > threshold) != truth_high:
+        return "physiology"
+    return "sensor"
 
 
 def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserStateRule | None = None) -> Game:
     """One closed-loop game of ``profile`` (seeded), read through ``variant``.
 
     Args:
-        profile: The simulated person.
+        profile: The simulated person (with ``variant.person`` applied to it).
         seed: Seeds the deal, the person and its sensor.
-        variant: Pipeline settings and sensor.
+        variant: Pipeline settings, sensor and person changes.
         rule: The user-state fusion table (default: deliberation's).
     """
     rule = rule or UserStateRule()
+    if variant.person:
+        profile = profile.with_changes(**dict(variant.person))
     rng = random.Random(seed)
     board = Board.deal(rng)
     person = SimulatedPerson(profile, board, rng)
     core = PhysioCore(variant.pipeline)
     policy = RulePolicy()
     game = Game(profile.name, seed)
+    threshold = variant.pipeline.arousal_threshold_bpm
 
     arousal = "unknown"
     lost = False
-    held = "neutral"  # deliberation's GameSession starts neutral
     robot: list[tuple[float, RobotAct, float]] = []  # acts due, kept sorted
     last_person_act = 0.0
     idle_repeats = 0
@@ -170,31 +208,36 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         robot.sort(key=lambda a: a[0])
 
     def fused_now() -> str:
+        # Deliberation re-fuses on every heart-rate sample and at every round outcome
+        # (brain.heart_rate / card_event), so the state it decides on is the latest fusion.
         return fuse("unknown" if lost else arousal, person.last_round_matched, rule)
 
+    def decide(t: float, situation: Situation) -> None:
+        game.decisions.append((person.true_state(t), situation.user_state))
+        choice = policy.choose(situation)
+        if choice is not None:
+            robot_do(t + (ANSWER_DELAY_S if situation.trigger == "request" else 0.0), choice.behaviour)
+
     def person_acts(t: float) -> None:
-        nonlocal last_person_act, idle_repeats, n_rounds, held
+        nonlocal last_person_act, idle_repeats, n_rounds
         for act in person.step(t):
             last_person_act, idle_repeats = act.t, 0
             if act.kind == "say" and act.utterance is not None:
                 intent = act.utterance.intent
                 if intent in QUESTION_INTENTS or intent in ("break", "done"):
-                    choice = policy.choose(Situation("request", 0, False, held, request=Request(intent, (), 1.0)))
-                    if choice is not None:
-                        robot_do(act.t + ANSWER_DELAY_S, choice.behaviour)
+                    decide(act.t, Situation("request", 0, False, fused_now(), request=Request(intent, (), 1.0)))
         if len(person.rounds) > n_rounds:
             n_rounds = len(person.rounds)
             matched = bool(person.last_round_matched)
-            held = fused_now()  # deliberation fuses once, at the round outcome
-            game.outcomes.append((person.true_state(t), held))
+            state = fused_now()
+            game.outcomes.append((person.true_state(t), state))
+            game.outcome_times.append(t)
             trigger = "round_matched" if matched else "round_mismatched"
-            choice = policy.choose(Situation(trigger, 2, matched, held, pairs_found=board.pairs_removed))
-            if choice is not None:
-                robot_do(t, choice.behaviour)
+            decide(t, Situation(trigger, 2, matched, state, pairs_found=board.pairs_removed))
 
     core.start_game(0)
     robot_do(0.0, "greet", GREET_DURATION_S)
-    baseline_ready = False
+    baseline: float | None = None
     while not board.is_over and next_grid <= MAX_GAME_S:
         due = person.next_due()
         t_robot = robot[0][0] if robot else math.inf
@@ -207,10 +250,8 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         elif t == t_person:
             person_acts(t)
         elif t == t_idle:
-            choice = policy.choose(Situation("idle", 0, False, held, idle_repeats=idle_repeats))
+            decide(t, Situation("idle", 0, False, fused_now(), idle_repeats=idle_repeats))
             idle_repeats += 1
-            if choice is not None:
-                robot_do(t, choice.behaviour)
         else:
             # A grid point: the sensor is read and physio publishes one sample.
             g = next_grid
@@ -226,9 +267,16 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                 elif e.state in ("lost", "recovered"):
                     lost = e.state == "lost"
                 else:
-                    baseline_ready = True
-            if baseline_ready:
-                game.points.append(Point(g, person.true_state(g), arousal, lost, person.last_round_matched, held))
+                    baseline = e.baseline_bpm
+            if baseline is not None:
+                truth = person.true_state(g)
+                level = "unknown" if lost else arousal
+                cause = ""
+                if (level == "high") != (truth in HIGH):
+                    true_hr = person.true_heart_rate
+                    cause = _cause(truth in HIGH, threshold, person.arousal_rise_at(g), person.true_arousal_rise,
+                                   None if true_hr is None else true_hr - baseline)
+                game.points.append(Point(g, truth, arousal, lost, person.last_round_matched, fused_now(), cause))
     game.duration_s = next_grid
     game.rounds = n_rounds
     return game
@@ -266,6 +314,26 @@ def _bootstrap(per_game: list[tuple[Counter[str], Counter[str]]], n: int = 400) 
     return out
 
 
+AFTER_OUTCOME_S = 2.0
+"""Diagnostic: the state fused this long after a round outcome (the heart's response time)."""
+
+
+def _after_outcomes(g: Game, rule: UserStateRule) -> list[tuple[str, str]]:
+    """(true, fused) state at the first grid point ``AFTER_OUTCOME_S`` after each round outcome,
+    if no other round ended before it."""
+    out = []
+    times = g.outcome_times + [math.inf]
+    j = 0
+    for k, t_out in enumerate(g.outcome_times):
+        target = t_out + AFTER_OUTCOME_S
+        while j < len(g.points) and g.points[j].t < target:
+            j += 1
+        if j < len(g.points) and g.points[j].t < times[k + 1]:
+            pt = g.points[j]
+            out.append((pt.truth, fuse("unknown" if pt.lost else pt.arousal, pt.matched, rule)))
+    return out
+
+
 def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any]:
     """Every figure of the module docstring over ``games``."""
     rule = rule or UserStateRule()
@@ -275,13 +343,17 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
     false_highs = 0
     calm_s = 0.0
     cont: list[tuple[str, str]] = []
-    held: list[tuple[str, str]] = []
     perf_only: list[tuple[str, str]] = []
     outcomes: list[tuple[str, str]] = []
+    decisions: list[tuple[str, str]] = []
+    causes: dict[str, Counter[str]] = {s: Counter() for s in STATES}
+    after_outcome: list[tuple[str, str]] = []
     already = 0
     per_game: list[tuple[Counter[str], Counter[str]]] = []  # (right, total) per true state
     for g in games:
         outcomes += g.outcomes
+        decisions += g.decisions
+        after_outcome += _after_outcomes(g, rule)
         start = len(cont)
         prev_high = False
         prev_truth_high = False
@@ -312,7 +384,8 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
                     false_highs += 1
             prev_high, prev_truth_high = pred_high, truth_high
             cont.append((pt.truth, fuse(level, pt.matched, rule)))
-            held.append((pt.truth, pt.held))
+            if pt.cause:
+                causes[pt.truth][pt.cause] += 1
             perf_only.append((pt.truth, fuse("unknown", pt.matched, rule)))
         if not spell_hit:
             spells[spell_kind + "_missed"] += 1
@@ -321,6 +394,8 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
     all_delays = delays["stressed"] + delays["excited"]
     n_spells = spells["stressed"] + spells["excited"]
     recall = _recall(cont)
+    by_truth = Counter(t for t, _ in cont)
+    confusion = Counter(cont)
     return {
         "games": len(games),
         "grid_points": total,
@@ -341,10 +416,14 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
         "user_state_precision": _precision(cont),
         "user_state_overall": sum(t == p for t, p in cont) / len(cont),
         "beats_paper": {s: (recall[s] is not None and recall[s] > PAPER[s]) for s in STATES},
-        "held_user_state_accuracy": _recall(held),
-        "held_user_state_overall": sum(t == p for t, p in held) / len(held),
+        "confusion": {t: {p: confusion[(t, p)] for p in STATES} for t in STATES},
+        "error_causes": {t: {c: (causes[t][c] / by_truth[t] if by_truth[t] else None) for c in CAUSES}
+                         for t in STATES},
+        "at_decision_accuracy": _recall(decisions),
+        "at_decision_overall": (sum(t == p for t, p in decisions) / len(decisions)) if decisions else math.nan,
         "performance_only_accuracy": _recall(perf_only),
         "at_outcome_accuracy": _recall(outcomes),
+        "after_outcome_accuracy": _recall(after_outcome),
         "truth_share": {s: sum(t == s for t, _ in cont) / len(cont) for s in STATES},
     }
 
@@ -384,10 +463,18 @@ def report(results: dict[str, dict[str, Any]]) -> None:
     ci = d["user_state_ci95"]
     print("  default, 95% interval over games: " + ", ".join(
         f"{s} {100 * ci[s][0]:.1f}-{100 * ci[s][1]:.1f}" for s in STATES if ci[s]))
+    print("\nThe default pipeline: confusion (rows: true state; columns: fused state; grid points)")
+    print(f"  {'':10} " + " ".join(f"{s:>9}" for s in STATES))
+    for t in STATES:
+        print(f"  {t:10} " + " ".join(f"{d['confusion'][t][p]:9d}" for p in STATES))
+    print("  errors by cause, % of the true state's points (" + ", ".join(CAUSES) + "):")
+    for t in STATES:
+        print(f"  {t:10} " + " ".join(f"{c} {_pct(d['error_causes'][t][c]).strip()}" for c in CAUSES))
     print("\nThe default pipeline, other readings of the same games (recall %):")
-    for label, key in [("held by deliberation", "held_user_state_accuracy"),
-                       ("performance only", "performance_only_accuracy"),
+    for label, key in [("at robot decisions", "at_decision_accuracy"),
                        ("at round outcomes", "at_outcome_accuracy"),
+                       (f"{AFTER_OUTCOME_S:g} s after outcomes", "after_outcome_accuracy"),
+                       ("performance only", "performance_only_accuracy"),
                        ("precision (continuous)", "user_state_precision")]:
         print(f"  {label:24} " + " ".join(f"{s} {_pct(d[key][s]).strip()}" for s in STATES))
     print("  share of time in each true state: "
@@ -395,13 +482,17 @@ def report(results: dict[str, dict[str, Any]]) -> None:
 
 
 def run(games_per_profile: int, profiles: list[str], variants: tuple[Variant, ...] = VARIANTS,
-        progress: Callable[[str], None] | None = None) -> dict[str, dict[str, Any]]:
-    """Play and score every variant on the same seeds."""
+        progress: Callable[[str], None] | None = None, seed_offset: int = 0) -> dict[str, dict[str, Any]]:
+    """Play and score every variant on the same seeds (profile ``k``, game ``i``: seed
+    ``1000 * k + seed_offset + i``)."""
+    if seed_offset < 0 or seed_offset + games_per_profile > 1000:
+        raise ValueError("seed_offset + games per profile must stay within 0..1000")
     loaded = [load_profile(p) for p in profiles]
     out: dict[str, dict[str, Any]] = {}
     for v in variants:
         t0 = time.perf_counter()
-        games = [play_game(p, 1000 * k + seed, v) for k, p in enumerate(loaded) for seed in range(games_per_profile)]
+        games = [play_game(p, 1000 * k + seed_offset + seed, v)
+                 for k, p in enumerate(loaded) for seed in range(games_per_profile)]
         out[v.name] = score(games) | {"note": v.note, "sensor": v.sensor,
                                       "pipeline": v.pipeline.model_dump(mode="json"),
                                       "seconds": round(time.perf_counter() - t0, 2)}
@@ -427,10 +518,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--games", type=int, default=25, help="games per person profile (default 25)")
     ap.add_argument("--quick", action="store_true", help="5 games per profile")
     ap.add_argument("--profiles", default=",".join(available_profiles()), help="comma-separated profile names")
+    ap.add_argument("--seed-offset", type=int, default=0,
+                    help="first game seed within each profile's block of 1000 (default 0)")
     args = ap.parse_args(argv)
     n = 5 if args.quick else args.games
     profiles = [p for p in args.profiles.split(",") if p]
-    results = run(n, profiles, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    results = run(n, profiles, progress=lambda m: print(m, file=sys.stderr, flush=True),
+                  seed_offset=args.seed_offset)
     report(results)
     d = results["default"]
     summary = {
@@ -438,6 +532,7 @@ def main(argv: list[str] | None = None) -> int:
         "machine": machine_info(),
         "profiles": profiles,
         "games_per_profile": n,
+        "seed_offset": args.seed_offset,
         "primary": "default",
         "arousal_accuracy": d["arousal_accuracy"],
         "detection_delay_s_p50": d["detection_delay_s_p50"],

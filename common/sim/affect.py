@@ -123,6 +123,15 @@ class HeartRateModel:
         self.true_bpm: float | None = None
         """The last sample's noise- and artefact-free heart rate."""
 
+    @property
+    def arousal_bpm(self) -> float:
+        """The last sample's rise due to stress and excitement, as the heart follows it (lagged)."""
+        return self._arousal_bpm
+
+    def arousal_target_bpm(self, t: float) -> float:
+        """The rise that stress and excitement at ``t`` drive, before the heart's lag."""
+        return self._target(t)
+
     def _target(self, t: float) -> float:
         s, e = self._affect.at(t)
         k = self._p.hr_arousal_exponent

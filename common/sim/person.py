@@ -331,20 +331,39 @@ class SimulatedPerson:
         """The noise- and artefact-free heart rate of the last :meth:`heart_rate` sample."""
         return self._hr.true_bpm
 
+    @property
+    def true_arousal_rise(self) -> float:
+        """The heart-rate rise due to stress and excitement in the last :meth:`heart_rate`
+        sample, as the heart follows it (lagged; no noise, drift, wander or arrhythmia)."""
+        return self._hr.arousal_bpm
+
+    def arousal_rise_at(self, now: float) -> float:
+        """The heart-rate rise that stress and excitement at ``now`` drive, before the lag."""
+        return self._hr.arousal_target_bpm(now)
+
     def true_state(self, now: float) -> UserState:
         """Ground-truth user state at ``now``.
 
-        High arousal is stress or excitement above the profile's thresholds; crossed with
-        whether the last round matched (no round yet counts as not matched) it gives the
-        paper's four states: excited, stressed (high) and pleased, neutral (low). The
-        performance half is the person's latest round, whatever ``now`` is.
+        The person has one affective arousal (``paper/NOTES.md`` section 1: stressed is
+        negative and excited positive *high arousal*) to which stress and excitement both
+        contribute, just as both raise the heart rate. With ``k`` the profile's
+        ``hr_arousal_exponent``, arousal is high when ``(stress / stress_threshold) ** k +
+        (excitement / excitement_threshold) ** k > 1``: either one alone past its threshold, or
+        both part of the way. Crossed with whether the last round matched (no round yet counts
+        as not matched) it gives the paper's four states: excited, stressed (high) and pleased,
+        neutral (low). The performance half is the person's latest round, whatever ``now`` is.
         """
-        stress, excitement = self._affect.at(now)
-        high = stress > self._p.stress_threshold or excitement > self._p.excitement_threshold
         matched = self._last_round_matched is True
-        if high:
+        if self.high_arousal_at(now):
             return "excited" if matched else "stressed"
         return "pleased" if matched else "neutral"
+
+    def high_arousal_at(self, now: float) -> bool:
+        """Whether the person's combined arousal is high at ``now`` (see :meth:`true_state`)."""
+        stress, excitement = self._affect.at(now)
+        p = self._p
+        k = p.hr_arousal_exponent
+        return (stress / p.stress_threshold) ** k + (excitement / p.excitement_threshold) ** k > 1.0
 
     def stress_at(self, now: float) -> float:
         """Latent stress at any world time ``now`` (not before the last event)."""

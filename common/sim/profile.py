@@ -121,8 +121,12 @@ class PersonProfile(BaseModel):
         stress_relief_match: Fraction of stress a match takes away.
         excitement_gain_match: Excitement added by a match (fraction of the headroom).
         excitement_decay_per_s: Exponential decay rate of excitement.
-        stress_threshold: Stress above which the person is in high arousal (ground truth).
-        excitement_threshold: Excitement above which the person is in high arousal.
+        stress_threshold: Stress at which the person, with no excitement, is in high arousal
+            (ground truth). Arousal is one axis to which both contribute: it is high when
+            ``(stress / stress_threshold) ** k + (excitement / excitement_threshold) ** k > 1``
+            with ``k = hr_arousal_exponent`` (:meth:`SimulatedPerson.true_state`).
+        excitement_threshold: Excitement at which the person, with no stress, is in high
+            arousal.
         relief: Hidden preference: fraction of stress removed by each robot behaviour family.
     """
 

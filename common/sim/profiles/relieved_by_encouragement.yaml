@@ -65,7 +65,8 @@ stress_gain_unanswered: 0.1   # a question left unanswered is mildly stressful
 stress_relief_match: 0.4      # finding a pair takes much of the stress away
 excitement_gain_match: 0.7
 excitement_decay_per_s: 0.07  # half-life about 10 s: the joy of a match is brief
-stress_threshold: 0.37        # 45 * 0.37^2 = 6 bpm: just above the paper's 5 bpm arousal threshold
+stress_threshold: 0.37        # 45 * 0.37^2 = 6 bpm: just above the paper's 5 bpm arousal threshold (felt arousal is ONE axis:
+                              # high when (stress/0.37)^2 + (excitement/0.49)^2 > 1, i.e. when together they drive > ~6 bpm)
 excitement_threshold: 0.49    # 25 * 0.49^2 = 6 bpm likewise; excitement stays above it for about 5 s after a match
 
 # Hidden preference: fraction of stress each robot behaviour family takes away.

@@ -42,3 +42,24 @@ def test_a_benchmark_game_is_the_same_every_time() -> None:
     profile = load_profile("default")
     a, b = play_game(profile, 7, VARIANTS[1]), play_game(profile, 7, VARIANTS[1])
     assert a.points == b.points and a.outcomes == b.outcomes and a.rounds >= 8
+
+
+def test_the_confusion_matrix_and_the_moments_after_an_outcome() -> None:
+    g = game("Nln Nhn Sln Shn Shn Shn Shn Nln")
+    g.outcome_times = [1.0]
+    g.points[1].cause = "threshold"
+    g.points[2].cause = "lag"
+    r = score([g])
+    assert r["confusion"]["stressed"] == {"excited": 0, "pleased": 0, "neutral": 1, "stressed": 4}
+    assert r["confusion"]["neutral"]["stressed"] == 1
+    assert r["error_causes"]["stressed"]["lag"] == pytest.approx(1 / 5)
+    assert r["error_causes"]["neutral"]["threshold"] == pytest.approx(1 / 3)
+    # 2 s after the outcome at 1.0 s is the point at 3.0 s: stressed and read high.
+    assert r["after_outcome_accuracy"]["stressed"] == 1.0
+
+
+def test_every_wrong_grid_point_of_a_game_has_a_cause() -> None:
+    g = play_game(load_profile("default"), 3, VARIANTS[1])
+    wrong = [p for p in g.points if (p.arousal == "high") != (p.truth in ("excited", "stressed"))]
+    assert wrong and all(p.cause in ("threshold", "lag", "physiology", "sensor") for p in wrong)
+    assert all(p.cause == "" for p in g.points if p not in wrong)

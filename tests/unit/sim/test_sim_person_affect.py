@@ -54,6 +54,27 @@ def test_true_state_crosses_arousal_with_the_last_round(make_person, until) -> N
     assert person.true_state(act.t + 300.0) == "neutral"
 
 
+def test_stress_and_excitement_add_up_to_one_arousal(make_person) -> None:
+    """Either alone below its threshold, together above it: the person is aroused, as their
+    heart rate (which adds both) says; neither is enough alone."""
+    person, _ = make_person(seed=0, initial_stress=0.0)
+    p = person.profile
+    aff = person._affect  # the latent levels are set directly to probe the rule
+    aff._rebase(0.0, 0.8 * p.stress_threshold, 0.8 * p.excitement_threshold, False)
+    assert person.high_arousal_at(0.0) and person.true_state(0.0) == "stressed"
+    aff._rebase(0.0, 0.8 * p.stress_threshold, 0.0, False)
+    assert not person.high_arousal_at(0.0) and person.true_state(0.0) == "neutral"
+    aff._rebase(0.0, 0.0, 1.01 * p.excitement_threshold, False)
+    assert person.high_arousal_at(0.0)
+    # On the boundary the arousal-driven heart-rate rise is the same whatever the mix.
+    k = p.hr_arousal_exponent
+    rise_s = p.stress_hr_gain_bpm * p.stress_threshold**k
+    rise_x = p.excitement_hr_gain_bpm * p.excitement_threshold**k
+    assert rise_s == pytest.approx(rise_x, abs=0.25)
+    aff._rebase(0.0, p.stress_threshold * 0.5 ** (1 / k), p.excitement_threshold * 0.5 ** (1 / k), False)
+    assert person.arousal_rise_at(0.0) == pytest.approx((rise_s + rise_x) / 2)
+
+
 def _spells(states: list[str], hrs: list[float | None]) -> dict[str, list[float]]:
     """Sensor readings from the second half of each spell of >= 10 s in one state class."""
     out: dict[str, list[float]] = {"stressed": [], "calm": []}
