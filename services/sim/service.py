@@ -54,6 +54,8 @@ class SimService(Service):
         """Start the sensor clocks."""
         self.every(self.clock.wall_delay(1.0 / self.settings.hr_rate_hz), self._heart_rate)
         self.every(self.clock.wall_delay(self.settings.truth_period_s), lambda: self._truth(force=True))
+        if self.settings.board_period_s is not None:
+            self.every(self.clock.wall_delay(self.settings.board_period_s), self._publish_board)
         self._publish_board()
 
     # -- the game ------------------------------------------------------------------------------

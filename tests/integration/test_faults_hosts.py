@@ -1,7 +1,10 @@
 """Seeded random SIGKILLs under the supervisor (restart on): every service comes back.
 
 Each round picks a service and a moment (seeded), SIGKILLs it, and waits (bounded) for a new
-process with a fresh liveliness token. Figures (kills survived, time back) are printed.
+process with a fresh liveliness token. The second test does it during games with the learned
+policy: after each kill the game goes on, and every per-user update deliberation acknowledged
+(in a decision, or in an export through its ``users`` queryable) is still in its store.
+Figures (kills survived, time back, updates lost) are printed.
 """
 
 from __future__ import annotations
@@ -12,7 +15,11 @@ import random
 import signal
 import time
 
+import pytest
+
 from common import topics
+from common.bus import QueryError
+from common.messages.deliberation import GameRequest, UsersRequest
 
 SEED = 11
 KILLS = 8
@@ -38,3 +45,90 @@ def test_each_service_killed_at_random_comes_back_under_the_supervisor(system_fa
     with capsys.disabled():
         print("\nkill figures:", json.dumps({"kills": len(order), "survived": len(back_s), "order": order,
                                              "back_s": back_s, "max_back_s": max(back_s)}))
+
+
+ROBOT_SERVICES = ("vision", "speech", "physio", "deliberation", "actuation")
+GAME_KILLS = 15  # each robot service three times
+USER = "ines"
+
+
+def _users(system, op: str):
+    return system.bus.query(topics.DELIB_USERS_Q, system.robot, UsersRequest(op=op, user_id=USER), timeout=5)
+
+
+def _acked(system) -> int:
+    """The highest per-user update deliberation has acknowledged (published in a decision)."""
+    return max((d.update_seq for d in system.messages(topics.DELIB_DECISION) if d.update_seq is not None), default=0)
+
+
+@pytest.mark.timeout(240)
+def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_the_game_goes_on(
+        system_factory, maxq_env, capsys) -> None:
+    """The simulated world (``sim``) is not killed: a new one would deal a new board mid-game."""
+    rng = random.Random(SEED)
+    system = system_factory(env=maxq_env, restart=True).start(
+        record=(topics.DELIB_DECISION, topics.DELIB_GAME))
+    order = [s for s in ROBOT_SERVICES for _ in range(GAME_KILLS // len(ROBOT_SERVICES))]
+    rng.shuffle(order)
+
+    def games(event: str) -> list:
+        return [g for g in system.messages(topics.DELIB_GAME) if g.event == event]
+
+    def play() -> None:
+        assert system.bus.query(topics.DELIB_GAME_Q, system.robot, GameRequest(op="start", user_id=USER)).ok
+        system.wait_for(lambda: len(games("started")) > len(games("ended")), 10, "the game to start")
+
+    play()
+    lost = checked = 0
+    back_s, resumed_s = [], []
+    for svc in order:
+        # The game resumed after the previous kill: a new decision (a new acknowledged update).
+        n = len(system.messages(topics.DELIB_DECISION))
+        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n
+                        or len(games("ended")) == len(games("started")), 60, "the game to go on")
+        if len(games("ended")) == len(games("started")):
+            play()  # the game ended between kills: the next kills land in the person's next game
+        before = _users(system, "export").export  # what deliberation reports as stored: acknowledged too
+        at = time.monotonic() + rng.random() * 0.5  # a seeded random moment, 0-0.5 s on
+        system.wait_for(lambda: time.monotonic() >= at, 2, "the kill moment")
+        old = system.supervisor.pid(svc)
+        acked = max(_acked(system), before["seq"])
+        os.kill(old, signal.SIGKILL)
+        t0 = time.monotonic()
+        system.wait_for(lambda: svc not in system.alive, 15, f"{svc}'s token to go")
+        system.wait_for(lambda: (p := system.supervisor.pid(svc)) and p != old and svc in system.alive, 30,
+                        f"{svc} to come back")
+        back_s.append(round(time.monotonic() - t0, 2))
+        after = system.wait_for(lambda: _export_or_none(system), 15, "deliberation to answer")
+        # Every acknowledged update is in the store after the kill; a stored entry never vanishes,
+        # and if nothing was committed since, the person's values are exactly as acknowledged.
+        lost += max(0, acked - after["seq"])
+        key = lambda e: (e["table"], e["node"], e["key"], e["child"])  # noqa: E731
+        assert {key(e) for e in before["entries"]} <= {key(e) for e in after["entries"]}, svc
+        if after["seq"] == before["seq"]:
+            assert after["entries"] == before["entries"] and after["counters"] == before["counters"], svc
+        checked += 1
+        n = len(system.messages(topics.DELIB_DECISION))
+        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n
+                        or len(games("ended")) == len(games("started")), 60, f"the game to go on after {svc}")
+        resumed_s.append(round(time.monotonic() - t0, 2))
+    ended = system.wait_for(lambda: len(games("ended")) == len(games("started")) and games("ended"), 150,
+                            "the last game to end")
+    final = _users(system, "export").export
+    lost += max(0, _acked(system) - final["seq"])
+    assert lost == 0
+    assert [g.reason for g in ended] == ["all pairs found"] * len(ended)
+    assert final["counters"].get("games_completed") == len(ended), final["counters"]
+    assert "resumed game" in system.logs("deliberation")
+    with capsys.disabled():
+        print("\nin-game kill figures:", json.dumps({
+            "kills": len(order), "survived": checked, "order": order, "games": len(ended),
+            "acknowledged_updates": _acked(system), "updates_lost": lost, "back_s": back_s,
+            "max_back_s": max(back_s), "resumed_s": resumed_s, "max_resumed_s": max(resumed_s)}))
+
+
+def _export_or_none(system):
+    try:
+        return _users(system, "export").export
+    except QueryError:
+        return None  # deliberation is still starting
