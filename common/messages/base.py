@@ -19,9 +19,18 @@ from typing import Any, ClassVar, TypeVar
 import msgpack
 from pydantic import BaseModel, ConfigDict, ValidationError
 
+from common.messages.fields import PlainValueError
+
 ENVELOPE_FIELDS = ("kind", "v", "src", "seq", "ts_ns", "corr", "data")
 MAX_PAYLOAD_BYTES = 8 * 1024 * 1024
 """Payloads larger than this are rejected before decoding (a camera frame is well below it)."""
+MAX_SRC_CHARS = 64
+"""Longest ``src`` (a service or tool name) in an envelope."""
+MAX_CORR_CHARS = 128
+"""Longest ``corr`` (a correlation id) in an envelope."""
+MAX_DETAIL_CHARS = 500
+"""Longest :attr:`DecodeError.detail` (it is logged, counted and sent back in error replies)."""
+_MAX_UINT64 = 2**64 - 1
 
 
 class Message(BaseModel):
@@ -29,7 +38,8 @@ class Message(BaseModel):
 
     Subclasses set the class variables ``KIND`` (a stable dotted name, never an import path)
     and ``VERSION`` (an int bumped on any change other than adding an optional field), and are
-    registered with :func:`register`.
+    registered with :func:`register`. Every field is bounded (a string's length, a list's
+    items, a number's range), preferably with the shared types of :mod:`common.messages.fields`.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
@@ -138,8 +148,14 @@ def decode_envelope(raw: bytes) -> tuple[Envelope, dict[str, Any]]:
         raise DecodeError("not_envelope", "kind must be a string and v an integer")
     if not isinstance(src, str) or not isinstance(seq, int) or not isinstance(ts_ns, int):
         raise DecodeError("not_envelope", "src must be a string, seq and ts_ns integers")
+    if any(isinstance(x, bool) or not 0 <= x <= _MAX_UINT64 for x in (seq, ts_ns)):
+        raise DecodeError("not_envelope", f"seq and ts_ns must be non-negative integers (got {seq!r}, {ts_ns!r})")
+    if len(src) > MAX_SRC_CHARS:
+        raise DecodeError("not_envelope", f"src has {len(src)} characters (at most {MAX_SRC_CHARS})")
     if corr is not None and not isinstance(corr, str):
         raise DecodeError("not_envelope", "corr must be a string or nil")
+    if corr is not None and len(corr) > MAX_CORR_CHARS:
+        raise DecodeError("not_envelope", f"corr has {len(corr)} characters (at most {MAX_CORR_CHARS})")
     if not isinstance(obj["data"], dict):
         raise DecodeError("not_envelope", "data must be a map")
     return Envelope(kind, v, src, seq, ts_ns, corr), obj["data"]
@@ -167,10 +183,67 @@ def decode(raw: bytes, expect: type[Message] | None = None) -> tuple[Envelope, M
     try:
         msg = model.model_validate(data)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "(root)"
-        raise DecodeError("invalid", f"{env.kind} v{env.v}: {where}: {first['msg']}") from None
+        raise DecodeError("invalid", f"{env.kind} v{env.v}: {describe_validation_error(exc, data)}") from None
     return env, msg
+
+
+_TYPE_MISMATCH = ("_type", "_parsing", "int_from_float", "missing", "extra_forbidden")
+
+
+def _field_path(loc: tuple[Any, ...], data: Any) -> tuple[str, Any]:
+    """The dotted path of ``loc`` inside ``data`` without pydantic's union-branch tags, and the
+    value found there (``...`` when the path leaves the data, e.g. a missing field)."""
+    parts: list[str] = []
+    node: Any = data
+    for step in loc:
+        if isinstance(node, dict) and step in node:
+            node = node[step]
+        elif isinstance(node, list) and isinstance(step, int) and 0 <= step < len(node):
+            node = node[step]
+        elif node is not ... and not isinstance(node, (dict, list)):
+            continue  # a union branch's tag (``str``, ``constrained-int``): no step in the data
+        elif isinstance(step, str) and ("[" in step or step.startswith(("constrained-", "function-"))):
+            continue
+        else:
+            node = ...  # a missing field, or below one
+        text = str(step)
+        parts.append(text if len(text) <= 40 else f"{text[:16]}...({len(text)} characters)")
+    return ".".join(parts) or "(root)", node
+
+
+def _shown(value: Any) -> str:
+    if value is ...:
+        return ""
+    if isinstance(value, (str, bytes)) and len(value) > 40:
+        return f" (got a {type(value).__name__} of {len(value)})"
+    if isinstance(value, (list, dict)):
+        return f" (got a {type(value).__name__} of {len(value)})"
+    text = repr(value)
+    return f" (got {text[:40]}{'...' if len(text) > 40 else ''})"
+
+
+def describe_validation_error(exc: ValidationError, data: Any) -> str:
+    """One line naming the first wrong field (its path in ``data``), what was wrong with it and
+    the value found there; with the number of further errors. Used for :class:`DecodeError`."""
+    errors = exc.errors(include_url=False)
+    located = [(_field_path(tuple(e["loc"]), data), e) for e in errors]
+    where, value = located[0][0]
+    same = [e for (w, _), e in located if w == where]
+    # A union reports one error per branch: prefer one that is not a plain type mismatch.
+    best = next((e for e in same if not any(t in e["type"] for t in _TYPE_MISMATCH)), None)
+    inner = (best or {}).get("ctx", {}).get("error")
+    if isinstance(inner, PlainValueError):
+        # Inside a free JSON-like value: the checker names the path below the field.
+        if inner.path:
+            where = f"{where}.{inner.path}" if not inner.path.startswith("[") else f"{where}{inner.path}"
+        text = f"{where}: {inner.problem}"
+    else:
+        msg = best["msg"] if best is not None else " or ".join(dict.fromkeys(e["msg"] for e in same))
+        text = f"{where}: {msg.removeprefix('Value error, ')}{_shown(value)}"
+    others = len({w for (w, _), _e in located} - {located[0][0][0]})
+    if others:
+        text += f"; and {others} more field{'s' if others > 1 else ''}"
+    return text if len(text) <= MAX_DETAIL_CHARS else text[: MAX_DETAIL_CHARS - 3] + "..."
 
 
 def is_finite(x: float) -> bool:

@@ -5,16 +5,22 @@ from __future__ import annotations
 from pydantic import Field, model_validator
 
 from common.messages.base import Message, register
+from common.messages.fields import Name, Reason, Slots, TimeNs, Unit, Word
+
+MAX_WORDS = 100
+"""Most words in one hypothesis."""
+MAX_HYPOTHESES = 20
+"""Most hypotheses in one N-best list."""
 
 
 class Hypothesis(Message):
     """One recognition hypothesis: words with per-word confidence, their average, intent and slots."""
 
-    words: list[str]
-    word_confidences: list[float]
-    confidence: float = Field(ge=0.0, le=1.0)
-    intent: str | None = None
-    slots: dict[str, str | int] = Field(default_factory=dict)
+    words: list[Word] = Field(max_length=MAX_WORDS)
+    word_confidences: list[Unit] = Field(max_length=MAX_WORDS)
+    confidence: Unit
+    intent: Name | None = None
+    slots: Slots = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _one_confidence_per_word(self) -> Hypothesis:
@@ -27,15 +33,16 @@ class Hypothesis(Message):
 class Utterance(Message):
     """A recognised (or rejected) utterance with its N-best list, best first (reliable).
 
-    v1: initial.
+    v1: initial. v2: every field bounded (at most 100 words per hypothesis, word confidences
+    in [0, 1], ids 64 characters, times never negative).
     """
 
     KIND = "speech.utterance"
-    VERSION = 1
+    VERSION = 2
 
-    utterance_id: str
-    start_ns: int
-    end_ns: int
+    utterance_id: Name
+    start_ns: TimeNs
+    end_ns: TimeNs
     rejected: bool = False
-    reject_reason: str | None = None
-    hypotheses: list[Hypothesis] = Field(default_factory=list, max_length=20)
+    reject_reason: Reason | None = None
+    hypotheses: list[Hypothesis] = Field(default_factory=list, max_length=MAX_HYPOTHESES)

@@ -22,7 +22,8 @@ class PipelineConfig(BaseModel):
         output_rate_hz: Rate of the output grid in Hz. Samples are emitted at integer
             multiples of ``round(1e9 / output_rate_hz)`` ns. The paper samples at 2 Hz.
         min_bpm: Lowest heart rate accepted as physiological (inclusive).
-        max_bpm: Highest heart rate accepted as physiological (inclusive).
+        max_bpm: Highest heart rate accepted as physiological (inclusive; at most 300, the bound of
+            the published heart-rate message).
         max_jump_bpm_per_s: Artefact rejection: a reading that differs from the last accepted
             one by more than ``max_jump_bpm_per_s * dt`` (dt in seconds) is rejected as an
             artefact. None turns the filter off (the paper's literal behaviour).
@@ -54,7 +55,7 @@ class PipelineConfig(BaseModel):
 
     output_rate_hz: float = Field(default=2.0, gt=0.0, le=1000.0)
     min_bpm: float = Field(default=30.0, ge=0.0)
-    max_bpm: float = Field(default=220.0, gt=0.0)
+    max_bpm: float = Field(default=220.0, gt=0.0, le=300.0)
     max_jump_bpm_per_s: float | None = Field(default=25.0, gt=0.0)
     jump_confirm_readings: int = Field(default=3, ge=2)
     stale_after_s: float = Field(default=2.0, gt=0.0)

@@ -10,6 +10,7 @@ import pytest
 
 from common.messages import DecodeError, decode, encode, registry
 from common.messages.schema import render, snapshot_path
+from common.messages.physio import HeartRate
 from common.messages.system import Echo
 from common.messages.vision import CardEvent
 from tests.contract.examples import EXAMPLES
@@ -54,7 +55,7 @@ def test_the_schema_of_every_kind_matches_its_committed_snapshot(kind: str, vers
     )
 
 
-def _env(kind="system.echo", v=1, data=None, **over):
+def _env(kind="system.echo", v=Echo.VERSION, data=None, **over):
     obj = {"kind": kind, "v": v, "src": "t", "seq": 1, "ts_ns": 1, "corr": None, "data": data or {"n": 1}}
     obj.update(over)
     return msgpack.packb(obj)
@@ -72,7 +73,7 @@ def _env(kind="system.echo", v=1, data=None, **over):
         (_env(v="1"), "not_envelope"),
         (_env(data=[1]), "not_envelope"),
         (_env(kind="no.such_kind"), "unknown_kind"),
-        (_env(v=2), "unsupported_version"),
+        (_env(v=Echo.VERSION + 97), "unsupported_version"),
         (_env(data={"n": "one"}), "invalid"),
         (_env(data={"n": 1, "extra": True}), "invalid"),
         (b"\x00" * (9 * 1024 * 1024), "too_large"),
@@ -96,7 +97,7 @@ def test_a_message_of_another_kind_is_rejected_as_wrong_kind() -> None:
 def test_nan_and_infinity_never_pass_validation() -> None:
     data = {"t_ns": 1, "bpm": math.nan, "valid": True}
     with pytest.raises(DecodeError) as exc:
-        decode(_env(kind="physio.heart_rate", data=data))
+        decode(_env(kind="physio.heart_rate", v=HeartRate.VERSION, data=data))
     assert exc.value.reason == "invalid" and "bpm" in str(exc.value)
 
 

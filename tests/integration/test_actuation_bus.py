@@ -67,7 +67,8 @@ def test_bad_commands_are_rejected_on_the_bus_with_the_reason(system_factory) ->
     huge = {"command_id": "huge", "game_id": "g1", "behaviour": "encourage", "utterance": "blah " * 200,
             "emotion": "neutral"}
     system.bus.session.put(topics.DELIB_BEHAVIOUR.key(system.robot), msgpack.packb(
-        {"kind": "deliberation.behaviour", "v": 1, "src": "fuzz", "seq": 1, "ts_ns": 1, "corr": None, "data": huge}))
+        {"kind": BehaviourCommand.KIND, "v": BehaviourCommand.VERSION, "src": "fuzz", "seq": 1, "ts_ns": 1,
+         "corr": None, "data": huge}))
     system.bus.session.put(topics.DELIB_BEHAVIOUR.key(system.robot), encode(
         command("after", "Still working."), src="test", seq=2))
 
@@ -75,8 +76,8 @@ def test_bad_commands_are_rejected_on_the_bus_with_the_reason(system_factory) ->
     reasons = {a.command_id: a.error for a in system.messages(topics.ACTUATION_ACTIONS) if a.status == "rejected"}
     assert reasons["bad-gesture"].startswith("unknown gesture 'moonwalk'; known: clap,")
     assert reasons["blank"] == "empty utterance"
-    assert reasons["huge"] == ("invalid command: deliberation.behaviour v1: utterance: "
-                               "String should have at most 600 characters")
+    assert reasons["huge"] == (f"invalid command: deliberation.behaviour v{BehaviourCommand.VERSION}: utterance: "
+                               "String should have at most 600 characters (got a str of 1000)")
     st = system.bus.query(topics.status_queryable("actuation"), system.robot, StatusRequest())
     assert st.counters["rejected.command"] == 3 and st.counters["rejected.invalid"] == 1
 

@@ -53,8 +53,8 @@ BAD_PAYLOADS = {
     "truncated": encode(Echo(n=1, body=b"x" * 100), src="fuzz", seq=1)[:-7],
     "wrong_kind": encode(Echo(n=1), src="fuzz", seq=1),
     "unsupported_version": _envelope("vision.card_event", 99, {}),
-    "invalid": _envelope("vision.card_event", 1, {"event": "card_flipped_up", "cells": [99], "confidence": float("nan"),
-                                                  "board": [], "frame_ns": 1}),
+    "invalid": _envelope(CardEvent.KIND, CardEvent.VERSION, {"event": "card_flipped_up", "cells": [99], "confidence": float("nan"),
+                                                             "board": [], "frame_ns": 1}),
 }
 
 
