@@ -283,7 +283,7 @@ class Ours:
 
     def ready(self) -> bool:
         try:
-            self.bus.query(self.echo_q, ROBOT, Echo(n=-1), timeout=0.5)
+            self.bus.query(self.echo_q, ROBOT, Echo(n=0), timeout=0.5)
         except QueryError:
             return False
         return True

@@ -4,16 +4,21 @@ zenoh-python forbids calling Zenoh (or blocking) inside its callbacks. Every cal
 here does one thing: it hands the raw sample or query to an :class:`Inbox`, which the owning
 service drains on its own loop thread. Handlers therefore run one at a time, off Zenoh's threads,
 and may publish or query freely.
+
+The callbacks are plain functions, which zenoh-python runs on one Python thread of its own per
+entity. Running them on Zenoh's network thread instead (``handlers.Callback(fn, indirect=False)``)
+was slower for queries and pub/sub alike (docs/benchmarks.md, "bus").
 """
 
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import logging
+import os
 import queue
 import threading
-import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -40,15 +45,6 @@ def encoding_for(model: type[Message]) -> zenoh.Encoding:
     return zenoh.Encoding("application/msgpack").with_schema(f"{model.KIND}/{model.VERSION}")
 
 
-def _direct(fn: Callable[[Any], None]) -> Any:
-    """Run ``fn`` on Zenoh's own network thread rather than a per-entity Python thread.
-
-    Our callbacks only append to an :class:`Inbox` under a short lock, which Zenoh's rule allows.
-    Whether skipping the extra thread hop pays is not settled (docs/benchmarks.md, "bus").
-    """
-    return zenoh.handlers.Callback(fn, indirect=False)
-
-
 class QueryError(RuntimeError):
     """A query that got no usable answer: no replier, a timeout, or an error reply.
 
@@ -61,7 +57,7 @@ class QueryError(RuntimeError):
         self.code = code
 
 
-@dataclass
+@dataclass(slots=True)
 class InboxItem:
     """One item handed from a Zenoh thread to a service loop."""
 
@@ -206,8 +202,10 @@ class ZenohBus:
         self.settings = settings
         self.session: zenoh.Session | None = None
         self._entities: list[Any] = []
-        self._seq = 0
-        self._seq_lock = threading.Lock()
+        self._seq = itertools.count(1)
+        # A correlation id only has to tell this process's queries apart: a random per-session
+        # prefix and the sequence number cost a fraction of uuid4().
+        self._corr_prefix = os.urandom(4).hex()
 
     # -- lifecycle ---------------------------------------------------------------------------
     def open(self) -> ZenohBus:
@@ -238,9 +236,7 @@ class ZenohBus:
 
     def next_seq(self) -> int:
         """A process-wide sequence number for replies and one-off messages."""
-        with self._seq_lock:
-            self._seq += 1
-            return self._seq
+        return next(self._seq)  # one C call: atomic under the GIL, so no lock
 
     # -- pub/sub -----------------------------------------------------------------------------
     def publisher(self, topic: Topic, robot: str) -> Publisher:
@@ -255,7 +251,7 @@ class ZenohBus:
         def on_sample(sample: zenoh.Sample) -> None:
             inbox.put(InboxItem("sample", str(sample.key_expr), sample.payload.to_bytes()), keep_latest)
 
-        self._entities.append(self.session.declare_subscriber(key, _direct(on_sample)))
+        self._entities.append(self.session.declare_subscriber(key, on_sample))
 
     def subscribe(self, topic: Topic, robot: str | None, inbox: Inbox) -> str:
         """Subscribe to ``topic`` of ``robot`` (None: every robot); returns the key expression."""
@@ -269,10 +265,10 @@ class ZenohBus:
         key = queryable.key(robot)
 
         def on_query(query: zenoh.Query) -> None:
-            payload = query.payload.to_bytes() if query.payload is not None else b""
-            inbox.put(InboxItem("query", key, payload, query=query))
+            payload = query.payload
+            inbox.put(InboxItem("query", key, payload.to_bytes() if payload is not None else b"", query=query))
 
-        self._entities.append(self.session.declare_queryable(key, _direct(on_query), complete=True))
+        self._entities.append(self.session.declare_queryable(key, on_query, complete=True))
         return key
 
     def make_request(self, item: InboxItem, queryable: Queryable) -> tuple[Request, DecodeError | None]:
@@ -306,15 +302,16 @@ class ZenohBus:
         Raises:
             QueryError: no replier, timeout, an error reply, or a reply that does not decode.
         """
-        corr = uuid.uuid4().hex[:16]
-        payload = encode(request, src=self.name, seq=self.next_seq(), corr=corr)
+        seq = next(self._seq)
+        payload = encode(request, src=self.name, seq=seq, corr=f"{self._corr_prefix}{seq:08x}")
         replies = self.session.get(
             queryable.key(robot), payload=payload, encoding=encoding_for(type(request)), timeout=timeout
         )
         for reply in replies:
-            if reply.ok is not None:
+            ok = reply.ok  # each access builds a new Python object
+            if ok is not None:
                 try:
-                    _, msg = decode(reply.ok.payload.to_bytes(), expect=queryable.reply)
+                    _, msg = decode(ok.payload.to_bytes(), expect=queryable.reply)
                 except DecodeError as exc:
                     raise QueryError("bad_reply", str(exc)) from None
                 return msg

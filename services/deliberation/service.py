@@ -38,7 +38,6 @@ from services.deliberation.store import Entry, UserStore
 
 log = logging.getLogger(__name__)
 
-
 class DeliberationService(Service):
     """Turns observations into behaviours, one at a time, for each robot's game."""
 
@@ -72,6 +71,7 @@ class DeliberationService(Service):
         path = self.settings.store_file or self.config.common.data_dir / "deliberation" / "users.sqlite3"
         self.store = UserStore(path)
         self.brains = {r: RobotBrain(self, r) for r in self.robots()}
+        self._stage1_agent: Any = None
 
     def robots(self) -> list[str]:
         """The robots served (config ``deliberation.robots``, else the common robot)."""
@@ -176,8 +176,12 @@ class DeliberationService(Service):
             if agent is None and req.user_id:
                 record = self.store.load(req.user_id)
                 personal = record is not None
-                agent = self.policy.person_agent(req.user_id if record else None, record.entries if record else None)
-            agent = agent or self.policy.person_agent(None)
+                if personal:
+                    agent = self.policy.person_agent(req.user_id, record.entries)
+            if agent is None:
+                if self._stage1_agent is None:  # queries never learn, so one stage-1 agent serves all
+                    self._stage1_agent = self.policy.person_agent(None)
+                agent = self._stage1_agent
             ex = self.policy.explain(agent, obs_state, req.user_id if personal else None)
             behaviour, primitive, path, values = ex["behaviour"], ex["primitive"], ex["path"], ex["values"]
         else:

@@ -1,0 +1,50 @@
+"""The deliberation ``policy`` queryable answers from the person's current values, never stale ones."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from common.config import load_config
+from common.messages.deliberation import PolicyRequest, UsersRequest
+from common.service import ServeError
+from services.deliberation.config import DeliberationConfig
+from services.deliberation.learned import Update
+from services.deliberation.service import DeliberationService
+
+REQ = PolicyRequest(user_id="ida", state={"human_act": "ask_help", "face_up": 1, "user_state": "stressed"})
+
+
+@pytest.fixture
+def service(tmp_path: Path, stage1_policy: Path, monkeypatch: pytest.MonkeyPatch):
+    for key, value in {"BRIAN_COMMON__DATA_DIR": str(tmp_path), "BRIAN_DELIBERATION__POLICY": "maxq",
+                       "BRIAN_DELIBERATION__LEARNED__STAGE1_FILE": str(stage1_policy),
+                       "BRIAN_DELIBERATION__STORE_FILE": str(tmp_path / "users.sqlite3")}.items():
+        monkeypatch.setenv(key, value)
+    svc = DeliberationService(load_config(DeliberationConfig, "deliberation", profile="local"))
+    svc.configure()
+    svc.store.open()
+    yield svc
+    svc.store.close()
+
+
+def test_an_answer_follows_the_persons_values_once_they_are_committed(service) -> None:
+    before = service.policy_request(REQ, None)
+    assert not before.personal  # nobody called ida is stored yet
+    service.commit("ida", [Update("v", "Root", "[0]", "", 1.0)], {"games": 1}, None)
+    after = service.policy_request(REQ, None)
+    assert after.personal
+
+
+def test_after_a_delete_the_person_is_answered_from_stage_1_again(service) -> None:
+    service.commit("ida", [Update("v", "Root", "[0]", "", 1.0)], {"games": 1}, None)
+    assert service.policy_request(REQ, None).personal
+    assert service.users_request(UsersRequest(op="delete", user_id="ida"), None).ok
+    assert not service.policy_request(REQ, None).personal
+
+
+def test_a_state_that_only_looks_like_another_is_still_checked(service) -> None:
+    service.policy_request(PolicyRequest(state={"match": 1}), None)
+    with pytest.raises(ServeError):
+        service.policy_request(PolicyRequest(state={"match": "1"}), None)
