@@ -134,16 +134,21 @@ def _unpack(raw: bytes) -> dict[str, Any]:
         raise DecodeError("malformed", f"not msgpack ({type(exc).__name__}: {exc})") from None
     if not isinstance(obj, dict):
         raise DecodeError("not_envelope", f"expected a map, got {type(obj).__name__}")
-    missing = [f for f in ENVELOPE_FIELDS if f not in obj]
-    if missing:
-        raise DecodeError("not_envelope", f"missing envelope fields {missing}")
+    if len(obj) < len(ENVELOPE_FIELDS) or not all(f in obj for f in ENVELOPE_FIELDS):
+        raise DecodeError("not_envelope", f"missing envelope fields {[f for f in ENVELOPE_FIELDS if f not in obj]}")
     return obj
 
 
 def decode_envelope(raw: bytes) -> tuple[Envelope, dict[str, Any]]:
     """Unpack the envelope only; returns it with the undecoded ``data`` map."""
     obj = _unpack(raw)
-    kind, v, src, seq, ts_ns, corr = (obj[f] for f in ENVELOPE_FIELDS[:-1])
+    kind, v, src, seq, ts_ns, corr, data = obj["kind"], obj["v"], obj["src"], obj["seq"], obj["ts_ns"], obj["corr"], obj["data"]
+    # Fast path: exact types (msgpack gives exactly str, int, dict; never bool for an int here).
+    if (type(kind) is str and type(v) is int and type(src) is str and type(seq) is int and type(ts_ns) is int
+            and type(data) is dict and 0 <= seq <= _MAX_UINT64 and 0 <= ts_ns <= _MAX_UINT64
+            and len(src) <= MAX_SRC_CHARS and (corr is None or (type(corr) is str and len(corr) <= MAX_CORR_CHARS))):
+        return Envelope(kind, v, src, seq, ts_ns, corr), data
+    # Slow path: say exactly what is wrong.
     if not isinstance(kind, str) or not isinstance(v, int) or isinstance(v, bool):
         raise DecodeError("not_envelope", "kind must be a string and v an integer")
     if not isinstance(src, str) or not isinstance(seq, int) or not isinstance(ts_ns, int):
