@@ -1,7 +1,8 @@
 """Deliberation figures: policy queries over Zenoh, the per-person store, personalisation, clarification.
 
-``python -m benchmarks.deliberation [--quick]`` prints a table and, as its last line, one JSON
-object. The policy query goes from this process to a real deliberation process (the learned
+``python -m benchmarks.deliberation [--quick] [--personalisation] [--person-seeds N]`` prints a
+table and, as its last line, one JSON object (``--personalisation``: only the personalisation
+figures, which need no Zenoh process). The policy query goes from this process to a real deliberation process (the learned
 policy, a person with stored values); the bare-Zenoh query in the same run goes to a plain
 zenoh-python queryable echoing a payload of the same size (``benchmarks.bus``'s raw child).
 """
@@ -35,7 +36,7 @@ from services.cli.ports import free_base_port
 from services.cli.supervisor import Supervisor
 from services.deliberation.clarification_eval import evaluate as evaluate_clarification
 from services.deliberation.learned import LearnedPolicySettings, ensure_stage1
-from services.deliberation.personalisation import PREFERENCES, new_policy, personalise
+from services.deliberation.personalisation import PREFERENCES, personalisation_figures
 from services.deliberation.store import Entry, UserStore
 from services.deliberation.store_bench import measure_user_load
 
@@ -112,10 +113,22 @@ def main(argv: list[str] | None = None) -> int:
     """Run every figure family and print the table and the JSON line."""
     ap = argparse.ArgumentParser(prog="python -m benchmarks.deliberation", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smaller samples (smoke run)")
+    ap.add_argument("--personalisation", action="store_true",
+                    help="only the personalisation figures (no Zenoh processes)")
+    ap.add_argument("--person-seeds", type=int, default=None, metavar="N",
+                    help="simulated people per profile, seeds 1..N (default 10; 3 with --quick)")
     args = ap.parse_args(argv)
     console = Console(stderr=True)
     info = machine_info()
     settings = LearnedPolicySettings()
+    seeds = list(range(1, 1 + (args.person_seeds or (3 if args.quick else 10))))
+    if args.personalisation:
+        _, stage1 = ensure_stage1(settings, Path.home() / ".cache" / "brian" / "bench", seed=0)
+        with tempfile.TemporaryDirectory(prefix="brian-bench-delib-") as d:
+            pers = _personalisation(console, settings, stage1, Path(d), seeds, args.quick)
+        fig = {**pers, "quick": args.quick, "machine": info}
+        _print(fig)
+        return 0
     with tempfile.TemporaryDirectory(prefix="brian-bench-delib-") as d:
         tmp = Path(d)
         console.print("stage-1 policy (trained once, cached) ...")
@@ -125,22 +138,16 @@ def main(argv: list[str] | None = None) -> int:
         console.print("per-person store with 10,000 people ...")
         load = measure_user_load(tmp / "load.sqlite3", users=1000 if args.quick else 10_000,
                                  samples=300 if args.quick else 2000)
-        console.print("personalisation ...")
-        policy = new_policy(settings.model_copy(update={"stage1_file": stage1}), tmp, seed=0)
-        games = 6 if args.quick else 15
-        runs = {p: personalise(policy, p, games, seed=s) for s, p in enumerate(PREFERENCES, 1)}
+        pers = _personalisation(console, settings, stage1, tmp, seeds, args.quick)
         console.print("clarification ...")
         clar = evaluate_clarification(500 if args.quick else 4000, seed=0)
-    settled = [r.games_to_personalise for r in runs.values()]
     fig = {
         **{k: v for k, v in q.items() if k != "policy_reply"},
         "bytes_per_user": load["bytes_per_user"],
         "users_stored": load["users_stored"],
         "user_load_p50_ms": load["user_load_p50_ms"],
         "user_load_p99_ms": load["user_load_p99_ms"],
-        "personalisation_games": max(settled) if all(s is not None for s in settled) else None,
-        "personalisation_games_by_person": {p: r.games_to_personalise for p, r in runs.items()},
-        "personalisation_choices": {p: r.choices for p, r in runs.items()},
+        **pers,
         "clarification_blind_wrong": round(clar.blind_wrong, 4),
         "clarification_wrong": round(clar.clarified_wrong, 4),
         "clarification_unserved": round(clar.clarified_unserved, 4),
@@ -148,13 +155,37 @@ def main(argv: list[str] | None = None) -> int:
         "quick": args.quick,
         "machine": info,
     }
+    _print(fig)
+    return 0
+
+
+def _personalisation(console: Console, settings: LearnedPolicySettings, stage1: Path, tmp: Path,
+                     seeds: list[int], quick: bool) -> dict:
+    """The personalisation figures (:func:`personalisation_figures`), keys prefixed for the JSON line."""
+    games = 6 if quick else 15
+    console.print(f"personalisation: {len(PREFERENCES)} profiles x {len(seeds)} people x {games} games ...")
+    t0 = time.perf_counter()
+    f = personalisation_figures(settings.model_copy(update={"stage1_file": stage1}), tmp, seeds, games)
+    return {
+        "personalisation_games": f["personalisation_games"],
+        "personalisation_median_games": f["median_games"],
+        "personalisation_settled": f["settled"],
+        "personalisation_games_by_person": f["games_by_person"],
+        "personalisation_stressed_share": f["stressed_share"],
+        "personalisation_choices": f["choices"],
+        "personalisation_games_per_person": games,
+        "personalisation_seeds": f["seeds"],
+        "personalisation_s": round(time.perf_counter() - t0, 1),
+    }
+
+
+def _print(fig: dict) -> None:
     table = Table("figure", "value", title="deliberation")
     for k, v in fig.items():
         if k not in ("machine", "personalisation_choices"):
             table.add_row(k, json.dumps(v))
     Console().print(table)
     print(json.dumps(fig))
-    return 0
 
 
 if __name__ == "__main__":

@@ -17,9 +17,17 @@ the terms):
    smoothed curve reaches the rule policy's return on the same evaluation games.
 3. Every trained learner and the backbone's rule policy on the same seeded test games (a
    third, disjoint set): mean return, undesired actions, interactions and help questions asked
-   per game.
+   per game; MAXQ also in hierarchical-greedy execution.
+4. MAXQ against flat Q on the test games, two ways (``final_return_comparison``): paired per
+   test game (each game's return averaged over a learner's seeds, MAXQ minus flat, a 95 %
+   interval over the games: how sure the difference is *for these trained agents*), and over
+   seeds (Welch's 95 % interval on the per-seed test returns: it includes the training
+   variance between seeds). An interval that contains 0 means "not significantly different",
+   which is not the bar "at least as good".
 
-The sweep (``--sweep``) runs one grid for both learners: constant alpha (``SWEEP_ALPHAS``) x
+The sweep (``--sweep``; ``--learner maxq`` or ``flat`` re-runs one learner's half only, as when
+only MAXQ's task graph changed: every run is deterministic from its seed, so the other half
+would come out the same) runs one grid for both learners: constant alpha (``SWEEP_ALPHAS``) x
 per-episode epsilon decay (``SWEEP_DECAYS``) x initial table value (``SWEEP_INITS``). A
 configuration whose epsilon is still above ``MAX_FINAL_EPSILON`` at the end of the learner's
 budget is skipped (it cannot have converged by construction; the same rule for both). Pass 1
@@ -35,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import multiprocessing
 import os
 import statistics
@@ -46,6 +55,7 @@ from typing import Any
 
 from rich.console import Console
 from rich.table import Table
+from scipy import stats
 
 from benchmarks._util import machine_info, start_watchdog
 from services.deliberation.training import (
@@ -151,6 +161,7 @@ class RunResult:
     curve: Curve
     test: EvalResult | None
     seconds: float
+    test_hierarchical_greedy: EvalResult | None = None
 
 
 def run_one(spec: RunSpec) -> RunResult:
@@ -158,7 +169,9 @@ def run_one(spec: RunSpec) -> RunResult:
     start = time.perf_counter()
     curve, agent = learning_curve(spec.algorithm, spec.settings, spec.seed, spec.episodes, spec.protocol)
     test = evaluate_agent(agent, make_env(), spec.test_seeds) if spec.test_seeds else None
-    return RunResult(spec, curve, test, time.perf_counter() - start)
+    greedy = (evaluate_agent(agent, make_env(), spec.test_seeds, mode="hierarchical_greedy")
+              if spec.test_seeds and spec.algorithm == "maxq" else None)
+    return RunResult(spec, curve, test, time.perf_counter() - start, greedy)
 
 
 def run_all(specs: Sequence[RunSpec], pool: Any, log: Any) -> list[RunResult]:
@@ -242,6 +255,42 @@ def algorithm_figures(results: Sequence[RunResult], rule_eval_return: float) -> 
         out["test_undesired"] = round(statistics.fmean(t.undesired for t in tests), 3)
         out["test_steps"] = round(statistics.fmean(t.steps for t in tests), 1)
         out["test_questions"] = round(statistics.fmean(t.questions for t in tests), 2)
+    greedy = [r.test_hierarchical_greedy for r in results if r.test_hierarchical_greedy is not None]
+    if greedy:
+        out["test_return_hierarchical_greedy"] = round(statistics.fmean(t.mean_return for t in greedy), 2)
+        out["test_return_hierarchical_greedy_per_seed"] = [round(t.mean_return, 2) for t in greedy]
+    return out
+
+
+def compare_on_test_games(maxq: Sequence[EvalResult], flat: Sequence[EvalResult]) -> dict[str, Any]:
+    """MAXQ minus flat Q on the same test games: paired per game, and over learner seeds.
+
+    Args:
+        maxq: Each MAXQ seed's play of the test games (the same games, in the same order).
+        flat: Each flat-Q seed's play of them.
+    """
+    games = len(maxq[0].returns)
+    if any(len(t.returns) != games for t in (*maxq, *flat)):
+        raise ValueError("every agent must have played the same test games")
+    per_game = [statistics.fmean(t.returns[k] for t in maxq) - statistics.fmean(t.returns[k] for t in flat)
+                for k in range(games)]
+    mean = statistics.fmean(per_game)
+    half = stats.t.ppf(0.975, games - 1) * statistics.stdev(per_game) / math.sqrt(games)
+    m, f = [t.mean_return for t in maxq], [t.mean_return for t in flat]
+    out: dict[str, Any] = {
+        "paired_per_game": {"games": games, "mean_difference": round(mean, 2),
+                            "ci95": [round(mean - half, 2), round(mean + half, 2)],
+                            "maxq_better_games": sum(d > 0 for d in per_game),
+                            "flat_better_games": sum(d < 0 for d in per_game)},
+    }
+    if len(m) > 1 and len(f) > 1:
+        vm, vf = statistics.variance(m) / len(m), statistics.variance(f) / len(f)
+        diff = statistics.fmean(m) - statistics.fmean(f)
+        dof = (vm + vf) ** 2 / (vm**2 / (len(m) - 1) + vf**2 / (len(f) - 1)) if vm + vf > 0 else 1.0
+        half_seeds = stats.t.ppf(0.975, dof) * math.sqrt(vm + vf)
+        out["over_seeds"] = {"seeds": [len(m), len(f)], "mean_difference": round(diff, 2),
+                             "ci95": [round(diff - half_seeds, 2), round(diff + half_seeds, 2)],
+                             "welch_dof": round(dof, 1)}
     return out
 
 
@@ -251,6 +300,9 @@ def figures(plan: Plan, results: Sequence[RunResult], rule_eval: EvalResult, rul
     per = {a: algorithm_figures([r for r in results if r.spec.algorithm == a], rule_eval.mean_return)
            for a in ("maxq", "flat")}
     m, f = per["maxq"], per["flat"]
+    maxq_tests = [r.test for r in results if r.spec.algorithm == "maxq" and r.test is not None]
+    flat_tests = [r.test for r in results if r.spec.algorithm == "flat" and r.test is not None]
+    comparison = compare_on_test_games(maxq_tests, flat_tests) if maxq_tests and flat_tests else None
     speedup = (f["episodes_to_converge"] / m["episodes_to_converge"]
                if m["episodes_to_converge"] and f["episodes_to_converge"] else None)
     fig: dict[str, Any] = {
@@ -282,8 +334,10 @@ def figures(plan: Plan, results: Sequence[RunResult], rule_eval: EvalResult, rul
             "maxq_questions_per_game": m.get("test_questions"),
             "flat_questions_per_game": f.get("test_questions"),
             "rule_questions_per_game": round(rule_test.questions, 2),
+            "maxq_hierarchical_greedy_return": m.get("test_return_hierarchical_greedy"),
         },
         "rule_eval_return": round(rule_eval.mean_return, 2),
+        "final_return_comparison": comparison,
         "bar": {
             "speedup_at_least_3": bool(speedup and speedup >= 3),
             "final_return_at_least_flat": m["final_return"] >= f["final_return"],
@@ -331,6 +385,18 @@ def render(fig: dict[str, Any], console: Console) -> None:
     t2.add_row("rule policy", _fmt(p["rule_return"]), _fmt(p["rule_undesired_per_game"]), _fmt(p["rule_steps"]),
                _fmt(p["rule_questions_per_game"]))
     console.print(t2)
+    console.print("MAXQ in hierarchical-greedy execution on the test games: "
+                  f"{_fmt(p['maxq_hierarchical_greedy_return'])}")
+    c = fig["final_return_comparison"]
+    if c:
+        g = c["paired_per_game"]
+        console.print(f"MAXQ - flat Q, paired over the {g['games']} test games: {g['mean_difference']:+.2f}, 95 % CI "
+                      f"[{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}] (MAXQ ahead on {g['maxq_better_games']} games, "
+                      f"flat Q on {g['flat_better_games']})")
+        if "over_seeds" in c:
+            o = c["over_seeds"]
+            console.print(f"MAXQ - flat Q over seeds (Welch): {o['mean_difference']:+.2f}, 95 % CI "
+                          f"[{o['ci95'][0]:+.2f}, {o['ci95'][1]:+.2f}]")
     console.print(f"total {fig['total_s']} s")
 
 
@@ -367,10 +433,11 @@ def benchmark(plan: Plan, pool: Any, log: Any) -> tuple[list[RunResult], EvalRes
 # -- the sweep ----------------------------------------------------------------------------------
 
 
-def sweep_grid(plan: Plan) -> tuple[list[tuple[Algorithm, LearnerSettings]], list[dict[str, Any]]]:
-    """The swept configurations of both learners, and those skipped by the epsilon rule."""
+def sweep_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
+               ) -> tuple[list[tuple[Algorithm, LearnerSettings]], list[dict[str, Any]]]:
+    """The swept configurations of ``learners``, and those skipped by the epsilon rule."""
     grid, skipped = [], []
-    for algorithm in ("maxq", "flat"):
+    for algorithm in learners:
         episodes = plan.episodes(algorithm)
         for alpha in SWEEP_ALPHAS:
             for decay in SWEEP_DECAYS:
@@ -408,16 +475,16 @@ def choose(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
                                       -row["final_return"]))
 
 
-def sweep(plan: Plan, pool: Any, log: Any) -> dict[str, Any]:
+def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("maxq", "flat")) -> dict[str, Any]:
     """Both passes of the sweep: every configuration on the first tuning seed, then the best
     ``SWEEP_FINALISTS`` of each learner on the second one, and the choice among those."""
     sweep_plan = plan.for_sweep()
-    grid, skipped = sweep_grid(plan)
+    grid, skipped = sweep_grid(plan, learners)
     log(f"sweep pass 1: {len(grid)} configurations on seed {SWEEP_SEEDS[0]}; {len(skipped)} skipped")
     first = run_all([RunSpec(a, s, SWEEP_SEEDS[0], plan.episodes(a), sweep_plan.protocol(a))
                      for a, s in grid], pool, log)
     finalists: list[tuple[Algorithm, LearnerSettings]] = []
-    for algorithm in ("maxq", "flat"):
+    for algorithm in learners:
         rows = summarise_configs(first, algorithm)[:SWEEP_FINALISTS]
         finalists += [(algorithm, LearnerSettings(row["alpha"], row["epsilon_decay"], row["initial_value"],
                                                   row["gamma"])) for row in rows]
@@ -425,7 +492,7 @@ def sweep(plan: Plan, pool: Any, log: Any) -> dict[str, Any]:
     second = run_all([RunSpec(a, s, seed, plan.episodes(a), sweep_plan.protocol(a))
                       for a, s in finalists for seed in SWEEP_SEEDS[1:]], pool, log)
     out: dict[str, Any] = {"skipped": skipped}
-    for algorithm in ("maxq", "flat"):
+    for algorithm in learners:
         keep = {s for a, s in finalists if a == algorithm}
         finals = summarise_configs([r for r in first if r.spec.settings in keep] + list(second), algorithm)
         out[algorithm] = {"pass1": summarise_configs(first, algorithm), "finalists": finals, "chosen": choose(finals)}
@@ -435,7 +502,9 @@ def sweep(plan: Plan, pool: Any, log: Any) -> dict[str, Any]:
 def render_sweep(result: dict[str, Any], console: Console) -> None:
     """The sweep's readable tables."""
     for algorithm in ("maxq", "flat"):
-        part = result[algorithm]
+        part = result.get(algorithm)
+        if part is None:
+            continue
         for name, rows in (("pass 1", part["pass1"]), ("finalists", part["finalists"])):
             t = Table("alpha", "decay", "init", "final return", "episodes to converge", "per seed", "entries",
                       title=f"sweep {name}: {algorithm}")
@@ -479,6 +548,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--throughput", action="store_true", help="Only measure training steps/s (run it when quiet)")
     ap.add_argument("--jobs", type=int, help="Worker processes (default: 2, or 1 on a 1-CPU machine)")
     ap.add_argument("--seeds", type=int, help="Number of reported seeds (from 0)")
+    ap.add_argument("--learner", choices=("maxq", "flat", "both"), default="both",
+                    help="With --sweep: sweep this learner only (default: both)")
     return ap.parse_args(argv)
 
 
@@ -504,7 +575,8 @@ def main(argv: list[str] | None = None) -> int:
     watchdog = start_watchdog(plan.budget_s * (6 if args.sweep else 1), on_fire, BENCHMARK)
     try:
         if args.sweep:
-            result = sweep(plan, pool, log)
+            learners: tuple[Algorithm, ...] = ("maxq", "flat") if args.learner == "both" else (args.learner,)
+            result = sweep(plan, pool, log, learners)
             render_sweep(result, Console())
             out = {"benchmark": f"{BENCHMARK}-sweep",
                    "grid": {"alpha": SWEEP_ALPHAS, "epsilon_decay": SWEEP_DECAYS, "initial_value": SWEEP_INITS},

@@ -27,7 +27,12 @@ def system_factory(tmp_path: Path) -> Iterator:
 
 @pytest.fixture(scope="session")
 def stage1_policy() -> Path:
-    """A stage-1 MAXQ policy trained once (cached across runs under ~/.cache/brian)."""
+    """A stage-1 MAXQ policy trained once with the live defaults (cached under ~/.cache/brian/test).
+
+    The cached file is named by :func:`~services.deliberation.learned.stage1_training_key` (the
+    graph, the stage-1 settings, the budget, the seed and the user and error models), so a change
+    to any of them trains a new one (about a minute) instead of reusing a stale policy.
+    """
     from services.deliberation.learned import LearnedPolicySettings, ensure_stage1
 
     cache = Path.home() / ".cache" / "brian" / "test"

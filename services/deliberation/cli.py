@@ -50,7 +50,7 @@ def train(
     out: Annotated[Optional[Path], typer.Option(help="Output directory (default: <data_dir>/training)")] = None,
     seeds: Annotated[int, typer.Option(min=1, help="Training seeds (the curves' spread); the policy is the first's")] = 3,
     seed: Annotated[int, typer.Option(help="First training seed")] = 0,
-    episodes: Annotated[int, typer.Option(min=1, help="MAXQ-Q training episodes (games) per seed")] = 1500,
+    episodes: Annotated[int, typer.Option(min=1, help="MAXQ-Q training episodes (games) per seed")] = 2000,
     flat_episodes: Annotated[int, typer.Option(min=0, help="Flat Q-learning episodes per seed (0: no comparison)")] = 15000,
     eval_games: Annotated[int, typer.Option(min=1, help="Games per greedy evaluation")] = 20,
     eval_points: Annotated[int, typer.Option(min=2, help="Evaluations along each run")] = 30,

@@ -4,14 +4,19 @@ Stage 1 is trained off-line on the simulated user (``brian train``, or here on f
 seeded, and cached in the data directory). Stage 2 runs in the game: the person's values start
 as a copy of stage 1 (only the entries they change are stored), the robot explores only while
 the person is stressed, and a behaviour is rewarded when it brings the person from stressed to
-not stressed. Live, nobody says which action was undesired, so the immediate cost of an action
-is the stage-1 model's own estimate ``V(primitive, s)`` (-1 when desired, about -21 when not),
-plus the relief reward. This policy does no I/O: the updates of each step are handed to the
-caller, which commits them before it acts.
+not stressed. A person's values have two parts (:class:`PersonAgent`): their task values (the
+MAXQ tables), which go on learning from the game as it is played, at stage 1's learning rate;
+and their relief values, one per behaviour family, learned from their stressed interactions
+only and added to the Root's choice while they read stressed. Live, nobody says which action was
+undesired, so the reward the task values learn from is the stage-1 model's own estimate
+``V(primitive, s)`` (-1 when desired, about -21 when not). This policy does no I/O: the updates
+of each step are handed to the caller, which commits them before it acts.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -27,15 +32,25 @@ from services.deliberation.maxq.persistence import PersistenceError, decode_key,
 from services.deliberation.policy import Choice, Situation
 from services.deliberation.task.env import MemoryGameAssistEnv
 from services.deliberation.task.graph import memory_game_graph
+from services.deliberation.task.models import ERROR_MODELS_FILE, USER_MODEL_FILE
 from services.deliberation.task.spaces import (
     HUMAN_ACTS,
     OBS_FIELDS,
     PRIMITIVES,
     START,
+    USER_STATE,
     USER_STATES,
     A,
     H,
     U,
+)
+from services.deliberation.training import (
+    MAXQ_STAGE1,
+    MAXQ_STAGE1_EPISODES,
+    REFRESH_EPISODES,
+    REFRESH_EPSILON,
+    LearnerSettings,
+    refresh_root_values,
 )
 
 log = logging.getLogger(__name__)
@@ -45,56 +60,108 @@ _TABLES = {"v": "v", "c": "c", "ci": "c_inside"}
 class LearnedPolicySettings(Section):
     """The MAXQ policy's settings.
 
+    The stage-1 defaults are :data:`~services.deliberation.training.MAXQ_STAGE1` and
+    :data:`~services.deliberation.training.MAXQ_STAGE1_EPISODES` (chosen by the learning
+    benchmark's sweep), so that ``brian train`` and a policy trained here on first use agree.
+
     Attributes:
-        stage1_file: The stage-1 policy (default: ``<data_dir>/policies/stage1-<graph hash>.json.gz``,
-            trained on first use when absent).
+        stage1_file: The stage-1 policy (default: ``<data_dir>/policies/stage1-<graph hash>-<training
+            hash>.json.gz``, trained on first use when absent).
         stage1_episodes: Training episodes when stage 1 must be trained here.
         stage1_alpha: Stage-1 learning rate.
         stage1_epsilon_decay: Stage-1 per-episode epsilon decay (levels 0-2; level 3 greedy).
+        stage1_initial_value: Stage-1 value of a table entry never updated.
         online: Learn on-line, per person (stage 2).
         explore_epsilon: Exploration of levels 0-2 while the person is stressed (else greedy).
-        alpha: Stage-2 learning rate.
-        relief_reward: Reward for bringing the person out of stress.
+        alpha: Stage-2 learning rate of the person's task values (the MAXQ tables); the task
+            values are as noisy on-line as off-line, so by default stage 1's.
+        relief_prior_weight: How many of the person's own outcomes the prior of a relief value
+            (the full relief reward) counts as.
+        relief_reward: Reward for bringing the person out of stress; also every family's relief
+            value before the person has shown otherwise.
         cache_users: People whose values are kept in memory.
     """
 
     stage1_file: Path | None = None
-    stage1_episodes: int = Field(default=400, ge=1)
-    stage1_alpha: float = Field(default=0.2, gt=0, le=1)
-    stage1_epsilon_decay: float = Field(default=0.99, gt=0, le=1)
+    stage1_episodes: int = Field(default=MAXQ_STAGE1_EPISODES, ge=1)
+    stage1_alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
+    stage1_epsilon_decay: float = Field(default=MAXQ_STAGE1.epsilon_decay, gt=0, le=1)
+    stage1_initial_value: float = MAXQ_STAGE1.initial_value
     online: bool = True
     explore_epsilon: float = Field(default=0.3, ge=0, le=1)
-    alpha: float = Field(default=0.3, gt=0, le=1)
+    alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
+    relief_prior_weight: float = Field(default=1.0, gt=0)
     relief_reward: float = Field(default=10.0, ge=0)
     cache_users: int = Field(default=64, ge=1)
+
+    def stage1_learner(self) -> LearnerSettings:
+        """The stage-1 hyper-parameters as the training module's :class:`LearnerSettings`."""
+        return LearnerSettings(alpha=self.stage1_alpha, epsilon_decay=self.stage1_epsilon_decay,
+                               initial_value=self.stage1_initial_value)
 
 
 def stage1_hparams(settings: LearnedPolicySettings) -> MaxQHParams:
     """Hyper-parameters of the off-line stage (the paper: epsilon from 1 at levels 0-2, level 3 greedy)."""
-    decay = Schedule.exponential(start=1.0, end=0.0, decay=settings.stage1_epsilon_decay)
-    return MaxQHParams(alpha=Schedule.constant(settings.stage1_alpha),
-                       epsilon_by_level=(decay, decay, decay, Schedule.constant(0.0)))
+    return settings.stage1_learner().maxq_hparams()
 
 
-def stage2_hparams(settings: LearnedPolicySettings) -> MaxQHParams:
-    """Hyper-parameters of the on-line stage: constant exploration, applied only when stressed."""
+def stage2_hparams(settings: LearnedPolicySettings, initial_value: float | None = None) -> MaxQHParams:
+    """Hyper-parameters of the on-line stage: constant exploration, applied only when stressed.
+
+    Args:
+        settings: The policy's settings.
+        initial_value: The stage-1 policy's value of an entry never updated (default: the
+            configured stage-1 one); a person's values must read the same as stage 1's until
+            they change, or their first game would not start from stage 1's policy.
+    """
     eps = Schedule.constant(settings.explore_epsilon)
-    return MaxQHParams(alpha=Schedule.constant(settings.alpha), epsilon_by_level=(eps, eps, eps, Schedule.constant(0.0)))
+    init = settings.stage1_initial_value if initial_value is None else initial_value
+    return MaxQHParams(alpha=Schedule.constant(settings.alpha), epsilon_by_level=(eps, eps, eps, Schedule.constant(0.0)),
+                       initial_value=init)
 
 
-def train_stage1(settings: LearnedPolicySettings, seed: int, episodes: int | None = None) -> MaxQAgent:
-    """Train a stage-1 agent on the simulated user (seeded, reproducible)."""
+def train_stage1(settings: LearnedPolicySettings, seed: int, episodes: int | None = None,
+                 refresh_episodes: int = REFRESH_EPISODES) -> MaxQAgent:
+    """Train a stage-1 agent on the simulated user (seeded, reproducible).
+
+    The games are those of :func:`services.deliberation.training.learning_curve` for the same
+    seed (the environment is seeded once, at the first game), so with the default settings this
+    is the seed's MAXQ agent of the learning benchmark (2,000 games) and of ``brian train
+    --episodes 2000``; like ``brian train``'s, it ends with
+    :func:`~services.deliberation.training.refresh_root_values`.
+    """
     agent = MaxQAgent(memory_game_graph(), stage1_hparams(settings), seed=seed)
     env = MemoryGameAssistEnv()
     for episode in range(episodes or settings.stage1_episodes):
-        agent.train_episode(env, seed=seed * 100_003 + episode)
-    return agent
+        agent.train_episode(env, seed=seed if episode == 0 else None)
+    return refresh_root_values(agent, seed, episodes=refresh_episodes)
+
+
+def stage1_training_key(settings: LearnedPolicySettings, seed: int) -> str:
+    """A short hash of everything a stage-1 policy trained here depends on.
+
+    The task graph, the stage-1 hyper-parameters, the budget, the seed, and the user and error
+    models it is trained against: a cached policy is reused only if all of them are unchanged.
+    """
+    h = hashlib.sha256()
+    h.update(memory_game_graph().graph_hash().encode())
+    h.update(json.dumps([stage1_hparams(settings).to_dict(), settings.stage1_episodes, seed,
+                         REFRESH_EPISODES, REFRESH_EPSILON], sort_keys=True).encode())
+    for f in (USER_MODEL_FILE, ERROR_MODELS_FILE):
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def stage1_cache_path(settings: LearnedPolicySettings, data_dir: Path, seed: int) -> Path:
+    """Where a stage-1 policy trained here is cached (keyed by :func:`stage1_training_key`)."""
+    graph = memory_game_graph()
+    return data_dir / "policies" / f"stage1-{graph.graph_hash()[:12]}-{stage1_training_key(settings, seed)}.json.gz"
 
 
 def ensure_stage1(settings: LearnedPolicySettings, data_dir: Path, seed: int) -> tuple[MaxQAgent, Path]:
     """Load the stage-1 policy, training and caching it first if there is none."""
     graph = memory_game_graph()
-    path = settings.stage1_file or data_dir / "policies" / f"stage1-{graph.graph_hash()[:12]}.json.gz"
+    path = settings.stage1_file or stage1_cache_path(settings, data_dir, seed)
     if path.exists():
         try:
             return load_maxq(path, graph), path
@@ -126,9 +193,98 @@ class RecordingDict(dict):
         return out
 
 
+RELIEF_TABLE = "r"
+"""Store table of a person's relief values (node ``Root``, key ``[]``, child the family)."""
+RELIEF_COUNT_TABLE = "rn"
+"""Store table of the number of outcomes behind each relief value (same keys)."""
+_NO_KEY = ()
+
+
+class PersonAgent(MaxQAgent):
+    """One person's agent: their task values (MAXQ tables, from stage 1) and their relief values.
+
+    The relief value of a behaviour family is the relief reward the person is expected to
+    give when the robot plays that family while they read stressed: the paper's stage-2 reward
+    ("a successful action improves the user state from stressed to not stressed"), learned
+    per family as the paper plots it per sub-task. It is added to the Root's completion when
+    the Root *chooses* a family in a stressed state, as MAXQ adds a pseudo-reward to the
+    inside completion ``C~``: it steers the choice but is not reported upwards or fed back
+    into the task values. It is kept out of the task values because the return is undiscounted
+    and stress also subsides by itself: nearly every stressed spell ends in a relief reward
+    sooner or later whatever the robot does, so as a reward in the return it adds an amount
+    that hardly depends on the choice (about 10 per spell, 70-90 per game) to every value,
+    and in a handful of games its noise drowns the difference a family makes now.
+
+    Args:
+        graph: The task graph.
+        hparams: Stage-2 hyper-parameters.
+        seed: Seed of exploration.
+        relief_prior: Every family's relief value before the person's own outcomes (optimistic:
+            the full relief reward, so the families are tried in the stage-1 order until one
+            proves itself).
+        relief: Stored relief values by family.
+        relief_n: Stored counts of the outcomes behind them.
+    """
+
+    def __init__(self, graph, hparams: MaxQHParams, seed: int, relief_prior: float,
+                 relief: dict[str, float] | None = None, relief_n: dict[str, float] | None = None) -> None:
+        super().__init__(graph, hparams, seed=seed)
+        self.relief_prior = relief_prior
+        self.relief = RecordingDict()
+        self.relief_n = RecordingDict()
+        for family, value in (relief or {}).items():
+            dict.__setitem__(self.relief, family, value)
+        for family, n in (relief_n or {}).items():
+            dict.__setitem__(self.relief_n, family, n)
+        self._family_of = {prim: family for family in graph.tasks[graph.root].children
+                           for prim in _primitives_under(graph, family)}
+
+    def family_of(self, primitive: str) -> str:
+        """The behaviour family (Root child) a primitive belongs to."""
+        return self._family_of[primitive]
+
+    def relief_value(self, family: str) -> float:
+        """The person's relief value of ``family``."""
+        return self.relief.get(family, self.relief_prior)
+
+    def relief_count(self, family: str) -> float:
+        """How many of the person's stressed interactions ``family`` has answered."""
+        return self.relief_n.get(family, 0.0)
+
+    def learn_relief(self, family: str, relieved: bool, reward: float, prior_weight: float) -> None:
+        """One stressed interaction answered with ``family``: did the person come out of stress?
+
+        The relief value is the mean of the person's outcomes with the prior counted as
+        ``prior_weight`` outcomes: whether a behaviour relieves a person is taken to be stable
+        over a few games, and one outcome in two can be a misreading of the person's state, so
+        every outcome counts alike rather than the latest most.
+        """
+        n = self.relief_count(family)
+        old = self.relief_value(family)
+        self.relief[family] = old + ((reward if relieved else 0.0) - old) / (n + prior_weight + 1.0)
+        self.relief_n[family] = n + 1.0
+
+    def _c_inside(self, task, state, child):
+        # MaxQAgent chooses children (acting, greedy paths, and the child its completion update
+        # bootstraps from) by V + C~, and reports and stores C only; so a term added here
+        # steers the choice and nothing else. This overrides a private method: the MAXQ library
+        # has no public hook for it (yet).
+        value = super()._c_inside(task, state, child)
+        if task.name == self.graph.root and int(state[USER_STATE]) == U["stressed"]:
+            value += self.relief_value(child)
+        return value
+
+
+def _primitives_under(graph, name: str) -> list[str]:
+    if name in graph.primitives:
+        return [name]
+    return [p for child in graph.tasks[name].children for p in _primitives_under(graph, child)]
+
+
 @dataclass(frozen=True)
 class Update:
-    """One learned value to store: table (v, c, ci), node, abstracted-state key (JSON), child."""
+    """One learned value to store: table (v, c, ci; r, rn for relief values and their counts),
+    node, abstracted-state key (JSON), child."""
 
     table: str
     node: str
@@ -138,15 +294,13 @@ class Update:
 
 
 def _key_text(key: Any) -> str:
-    import json
-
     return json.dumps(encode_key(key), separators=(",", ":"))
 
 
 @dataclass
 class _Person:
     user_id: str
-    agent: MaxQAgent
+    agent: PersonAgent
     controller: MaxQController | None = None
     last_obs: Any = None
     last_primitive: str | None = None
@@ -172,7 +326,7 @@ class MaxQPolicy:
         self.stage1: MaxQAgent | None = None
         self.stage1_path: Path | None = None
         self._active: dict[str, _Person] = {}
-        self._cache: OrderedDict[str, MaxQAgent] = OrderedDict()
+        self._cache: OrderedDict[str, PersonAgent] = OrderedDict()
         self._versions: dict[str | None, int] = {}
         self._explained: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
 
@@ -186,7 +340,7 @@ class MaxQPolicy:
         return self.graph.graph_hash()
 
     # -- people ------------------------------------------------------------------------------
-    def person_agent(self, user_id: str | None, entries: list | None = None) -> MaxQAgent:
+    def person_agent(self, user_id: str | None, entries: list | None = None) -> PersonAgent:
         """The agent holding ``user_id``'s values: stage 1 overlaid with their stored entries."""
         assert self.stage1 is not None, "load() the policy first"
         if user_id is not None and user_id in self._cache and entries is None:
@@ -194,14 +348,22 @@ class MaxQPolicy:
             return self._cache[user_id]
         base = self.stage1.tables
         tables = MaxQTables(RecordingDict(base.v), RecordingDict(base.c), RecordingDict(base.c_inside))
+        relief: dict[str, float] = {}
+        relief_n: dict[str, float] = {}
         for e in entries or []:
-            key = decode_key(__import__("json").loads(e.key))
-            if e.table == "v":
+            key = decode_key(json.loads(e.key))
+            if e.table == RELIEF_TABLE:
+                relief[e.child] = e.value
+            elif e.table == RELIEF_COUNT_TABLE:
+                relief_n[e.child] = e.value
+            elif e.table == "v":
                 dict.__setitem__(tables.v, (e.node, key), e.value)
             else:
                 target = tables.c if e.table == "c" else tables.c_inside
                 dict.__setitem__(target, (e.node, key, e.child), e.value)
-        agent = MaxQAgent(self.graph, stage2_hparams(self.settings), seed=self.seed)
+        agent = PersonAgent(self.graph, stage2_hparams(self.settings, self.stage1.hparams.initial_value),
+                            seed=self.seed, relief_prior=self.settings.relief_reward, relief=relief,
+                            relief_n=relief_n)
         agent.restore(tables, self.stage1.episodes_trained, dict(self.stage1.visits))
         if user_id is not None:
             self._cache[user_id] = agent
@@ -214,7 +376,7 @@ class MaxQPolicy:
         self._cache.pop(user_id, None)
         self._versions[user_id] = self._versions.get(user_id, 0) + 1
 
-    def cached_agent(self, user_id: str) -> MaxQAgent | None:
+    def cached_agent(self, user_id: str) -> PersonAgent | None:
         """The person's agent if it is in memory (it is always current: this process is the only writer)."""
         agent = self._cache.get(user_id)
         if agent is not None:
@@ -233,7 +395,7 @@ class MaxQPolicy:
         if person is None or person.controller is None or person.controller.done:
             return []
         if person.controller.awaiting_outcome:
-            person.controller.observe(self._reward(person, person.last_obs, False), person.last_obs,
+            person.controller.observe(self._cost(person), person.last_obs,
                                       completed, not completed)
         return self._updates(person)
 
@@ -249,8 +411,13 @@ class MaxQPolicy:
         if person.controller is None or person.controller.done:
             person.controller = person.agent.start(obs, mode="recursive", learn=learn, explore=False)
         else:
-            reward = self._reward(person, obs, person.was_stressed and not stressed)
-            person.controller.observe(reward, obs, False, False, 1.0)
+            relieved = person.was_stressed and not stressed
+            cost = self._cost(person)
+            if learn and person.was_stressed and person.last_primitive is not None:
+                person.agent.learn_relief(person.agent.family_of(person.last_primitive), relieved,
+                                          self.settings.relief_reward, self.settings.relief_prior_weight)
+            reward = cost + (self.settings.relief_reward if relieved else 0.0)
+            person.controller.observe(cost, obs, False, False, 1.0)
             if person.controller.done:
                 person.controller = person.agent.start(obs, mode="recursive", learn=learn, explore=False)
         greedy = person.agent.greedy_action(obs)
@@ -263,13 +430,13 @@ class MaxQPolicy:
         return Choice(prim.behaviour, explored=action != greedy, values=values, variant=prim.variant,
                       primitive=prim.name, reward=reward, updates=tuple(self._updates(person)))
 
-    def _reward(self, person: _Person, obs: Any, relieved: bool) -> float:
+    def _cost(self, person: _Person) -> float:
+        """Stage 1's estimate of the last primitive's reward where it was played."""
         prim = self.graph.primitives[person.last_primitive] if person.last_primitive else None
         assert self.stage1 is not None
-        cost = -1.0
-        if prim is not None and person.controller is not None and person.controller.state is not None:
-            cost = self.stage1.tables.v.get((prim.name, prim.key(person.controller.state)), -1.0)
-        return cost + (self.settings.relief_reward if relieved else 0.0)
+        if prim is None or person.controller is None or person.controller.state is None:
+            return -1.0
+        return self.stage1.tables.v.get((prim.name, prim.key(person.controller.state)), -1.0)
 
     def _updates(self, person: _Person) -> list[Update]:
         self._versions[person.user_id] = self._versions.get(person.user_id, 0) + 1
@@ -285,6 +452,9 @@ class MaxQPolicy:
                 else:
                     node, key, child = k
                     out.append(Update(name, node, _key_text(key), child, float(table[k])))
+        for name, table in ((RELIEF_TABLE, person.agent.relief), (RELIEF_COUNT_TABLE, person.agent.relief_n)):
+            for family in table.take():
+                out.append(Update(name, self.graph.root, _key_text(_NO_KEY), family, float(table[family])))
         return out
 
     # -- explanations ------------------------------------------------------------------------
@@ -300,9 +470,13 @@ class MaxQPolicy:
         )
 
     def root_values(self, agent: MaxQAgent, obs: Any) -> dict[str, float]:
-        """Q(Root, s, family) for the families available in ``obs``."""
+        """The Root's choice values ``V + C~`` of the families available in ``obs``.
+
+        For a person who reads stressed these include their relief values (see
+        :class:`PersonAgent`); otherwise they are ``Q(Root, s, family)``.
+        """
         root = self.graph.root
-        return {c: round(agent.q(root, obs, c), 3) for c in self.graph.available_children(root, obs)}
+        return {c: round(agent.q(root, obs, c, inside=True), 3) for c in self.graph.available_children(root, obs)}
 
     def explain(self, agent: MaxQAgent, state: dict[str, Any], user_id: str | None = None) -> dict[str, Any]:
         """The greedy choice for a described state: primitive, path and root values.

@@ -4,12 +4,18 @@ A simulated person with a hidden preference (the behaviour family that relieves 
 plays game after game with :class:`MaxQPolicy`, driven through the same ``choose`` path as the
 live service, observing only what the robot would observe (its user-state reading is right 80 %
 of the time). After each game we ask which family the person's policy now prefers in the probe
-situation "cards just turned over do not match, and the person is stressed".
+situation "cards just turned over do not match, and the person is stressed" (the one situation
+where encouragement, instruction and help all have a fitting line: comfort, "turn them back",
+a hint). We also count how much of each game the person spends stressed (their true state),
+the outcome the preference is for.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import statistics
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 from common.sim import load_profile
 from services.deliberation.clarification import Request
@@ -44,12 +50,21 @@ def situation_of(obs, robot: str = "sim") -> Situation:
 
 @dataclass
 class PersonalisationRun:
-    """The outcome for one person: preferred family after each game, and when it became theirs."""
+    """The outcome for one person: preferred family after each game, and when it became theirs.
+
+    Attributes:
+        profile: The person's profile.
+        preferred: The family that relieves them (the profile's hidden preference).
+        choices: The family their policy prefers in the probe situation after each game.
+        games_to_personalise: See :func:`personalise`.
+        stressed_share: Per game, the share of interactions the person began truly stressed.
+    """
 
     profile: str
     preferred: str
     choices: list[str]
     games_to_personalise: int | None
+    stressed_share: list[float] = field(default_factory=list)
 
 
 def preferred_family(policy: MaxQPolicy, user: str) -> str:
@@ -58,34 +73,40 @@ def preferred_family(policy: MaxQPolicy, user: str) -> str:
     return policy.explain(agent, PROBE, user)["path"][1]
 
 
-def personalise(policy: MaxQPolicy, profile: str, games: int, seed: int) -> PersonalisationRun:
+def personalise(policy: MaxQPolicy, profile: str, games: int, seed: int, hold: int = 5) -> PersonalisationRun:
     """Play ``games`` games with a person of ``profile`` on-line; see the module docstring.
 
     ``games_to_personalise`` is the first game after which the preferred family is the
-    person's own and stays so for every later game (None if it never settles).
+    person's own and stays so for every later game, at least ``hold`` games in all (None if it
+    never settles so: a preference seen only in the last few games of the run is no evidence).
     """
     relief = dict(load_profile(profile).relief)
     env = MemoryGameAssistEnv(reward_mode="stage2", relief=relief)
     user = f"{profile}-{seed}"
     choices: list[str] = []
+    stressed: list[float] = []
     for game in range(games):
         policy.begin_game("sim", user, None)
         obs, _ = env.reset(seed=seed * 1000 + game)
         done = False
+        steps = tense = 0
         while not done:
             choice = policy.choose(situation_of(obs))
             assert choice is not None and choice.primitive is not None
+            tense += env.true_user_state() == "stressed"
+            steps += 1
             obs, _, terminated, truncated, _ = env.step(A[choice.primitive])
             done = terminated or truncated
         policy.end_game("sim", completed=terminated)
         choices.append(preferred_family(policy, user))
+        stressed.append(tense / steps)
     want = PREFERENCES[profile]
     settled = None
-    for i in range(len(choices)):
+    for i in range(len(choices) - hold + 1):
         if all(c == want for c in choices[i:]):
             settled = i + 1
             break
-    return PersonalisationRun(profile, want, choices, settled)
+    return PersonalisationRun(profile, want, choices, settled, stressed)
 
 
 def new_policy(settings: LearnedPolicySettings, data_dir, seed: int) -> MaxQPolicy:
@@ -93,3 +114,48 @@ def new_policy(settings: LearnedPolicySettings, data_dir, seed: int) -> MaxQPoli
     policy = MaxQPolicy(settings, data_dir, seed)
     policy.load()
     return policy
+
+
+def personalisation_figures(settings: LearnedPolicySettings, data_dir, seeds: Sequence[int], games: int,
+                            tail: int = 5, hold: int = 5) -> dict[str, Any]:
+    """Every profile of :data:`PREFERENCES` with each person seed, on-line and with stage 1 alone.
+
+    Args:
+        settings: The policy's settings (``stage1_file`` should be set, or stage 1 is trained).
+        data_dir: Where a stage-1 policy trained here is cached.
+        seeds: Person seeds (each seed's games are the same for the on-line and the stage-1 run).
+        games: Games per person.
+        tail: The stressed share is the mean over the last ``tail`` games.
+        hold: Games the preference must hold to count as settled (see :func:`personalise`).
+
+    Returns:
+        ``games_by_person`` (per profile, :attr:`PersonalisationRun.games_to_personalise` per
+        seed), ``median_games`` (per profile, the median over seeds, a run that never settled
+        counting as later than any; None unless more than half settle), ``settled`` (per
+        profile, seeds that settled), ``personalisation_games`` (the largest of the medians,
+        None if a profile has none), ``choices`` (per profile and seed, one letter per game) and
+        ``stressed_share`` (per profile, stage 1 alone and on-line).
+    """
+    by_person: dict[str, list[int | None]] = {}
+    choices: dict[str, list[str]] = {}
+    stressed: dict[str, dict[str, float]] = {}
+    for profile in PREFERENCES:
+        runs = [personalise(new_policy(settings, data_dir, seed), profile, games, seed, hold) for seed in seeds]
+        frozen = settings.model_copy(update={"online": False})
+        base = [personalise(new_policy(frozen, data_dir, seed), profile, games, seed, hold) for seed in seeds]
+        by_person[profile] = [r.games_to_personalise for r in runs]
+        choices[profile] = ["".join(c[0] for c in r.choices) for r in runs]
+        stressed[profile] = {
+            "stage1": round(statistics.fmean(x for r in base for x in r.stressed_share[-tail:]), 3),
+            "online": round(statistics.fmean(x for r in runs for x in r.stressed_share[-tail:]), 3),
+        }
+    medians: dict[str, float | None] = {}
+    for profile, games_needed in by_person.items():
+        known = sorted(g for g in games_needed if g is not None)
+        # a never-settled run counts as later than any settled one
+        medians[profile] = (statistics.median(known + [games + 1] * (len(games_needed) - len(known)))
+                            if 2 * len(known) > len(games_needed) else None)
+    overall = None if any(m is None for m in medians.values()) else max(medians.values())
+    return {"personalisation_games": overall, "median_games": medians, "games_by_person": by_person,
+            "settled": {p: f"{sum(g is not None for g in v)}/{len(v)}" for p, v in by_person.items()},
+            "choices": choices, "stressed_share": stressed, "games": games, "seeds": list(seeds)}

@@ -23,6 +23,7 @@ Nothing here reads configuration or writes outside the directory it is given.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import random
@@ -34,6 +35,7 @@ from pathlib import Path
 from typing import Literal
 
 from services.deliberation.maxq import (
+    ExecutionMode,
     FlatQAgent,
     FlatQHParams,
     MaxQAgent,
@@ -53,6 +55,9 @@ __all__ = [
     "CONVERGENCE_WINDOW",
     "FLAT_STAGE1",
     "MAXQ_STAGE1",
+    "MAXQ_STAGE1_EPISODES",
+    "REFRESH_EPISODES",
+    "REFRESH_EPSILON",
     "Algorithm",
     "Curve",
     "EvalProtocol",
@@ -69,6 +74,7 @@ __all__ = [
     "make_env",
     "moving_average",
     "plot_curves",
+    "refresh_root_values",
     "simulate_interaction_log",
     "train_stage1",
     "write_curves_csv",
@@ -130,8 +136,18 @@ class LearnerSettings:
 
 # Chosen by the sweep of ``python -m benchmarks.learning --sweep``, the same grid for both
 # (docs/task-graph.md, "The sweep").
-MAXQ_STAGE1 = LearnerSettings(alpha=0.05, epsilon_decay=0.995, initial_value=1.0)
+MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0)
 """MAXQ-Q's stage-1 hyper-parameters."""
+MAXQ_STAGE1_EPISODES = 2000
+"""MAXQ-Q's stage-1 training budget: the one the sweep chose :data:`MAXQ_STAGE1` for (epsilon
+0.995**2000, about 4e-5, at the end)."""
+REFRESH_EPISODES = 300
+"""Episodes of :func:`refresh_root_values` at the end of stage 1."""
+REFRESH_EPSILON = 0.3
+"""The Root's exploration in :func:`refresh_root_values` (the on-line stage's)."""
+REFRESH_SEED_BASE = 3_000_000
+"""The refresh games' environment is seeded with this plus the learner's seed (disjoint from the
+training seeds and from the evaluation games, ``1_000_000 + k`` and ``2_000_000 + k``)."""
 FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0)
 """Flat Q-learning's stage-1 hyper-parameters."""
 
@@ -241,6 +257,41 @@ def make_agent(algorithm: Algorithm, settings: LearnerSettings, seed: int,
     raise ValueError(f"algorithm is one of {list(ALGORITHMS)}, not {algorithm!r}")
 
 
+def refresh_root_values(agent: MaxQAgent, seed: int, episodes: int = REFRESH_EPISODES,
+                        epsilon: float = REFRESH_EPSILON) -> MaxQAgent:
+    """Bring the Root's value of every behaviour family up to date with the trained policy.
+
+    Exploration decays to almost nothing by about episode 600 while the policy keeps improving,
+    and MAXQ-Q updates ``C(Root, s, family)`` only when that family is played in ``s``. So the
+    families the greedy policy does not choose keep the values of an early, worse policy: after
+    2,000 episodes, with two unmatched cards up and the person stressed, Instruct and Help were
+    valued 14-16 below Encourage where playing them (and then the policy) is worth 1-3 less.
+    Stage 2 compares families by these values, and no relief reward of 10 could overcome such a
+    gap. These episodes play the trained policy with the Root exploring at a constant
+    ``epsilon`` (every level below greedy, as on-line), learning with the agent's own
+    learning rate, so that every family's value is that of the policy which follows it.
+
+    Args:
+        agent: A trained stage-1 agent; its tables are updated in place.
+        seed: The learner's seed (the games are seeded with ``REFRESH_SEED_BASE + seed``).
+        episodes: Refresh games.
+        epsilon: The Root's exploration.
+
+    Returns:
+        ``agent``, with its episode and visit counters advanced.
+    """
+    greedy = Schedule.constant(0.0)
+    levels = (Schedule.constant(epsilon),) + (greedy,) * (len(agent.hparams.epsilon_by_level) - 1)
+    hparams = dataclasses.replace(agent.hparams, epsilon_by_level=levels, epsilon_by_task=())
+    refresher = MaxQAgent(agent.graph, hparams, seed=REFRESH_SEED_BASE + seed)
+    refresher.restore(agent.tables, agent.episodes_trained, agent.visits)
+    env = make_env()
+    for episode in range(episodes):
+        refresher.train_episode(env, seed=REFRESH_SEED_BASE + seed if episode == 0 else None)
+    agent.restore(refresher.tables, refresher.episodes_trained, refresher.visits)
+    return agent
+
+
 def _summarise(returns: list[float], undesired: list[int], steps: list[int], truncated: list[bool],
                questions: list[int]) -> EvalResult:
     n = len(returns)
@@ -254,19 +305,23 @@ def _summarise(returns: list[float], undesired: list[int], steps: list[int], tru
     )
 
 
-def evaluate_agent(agent: MaxQAgent | FlatQAgent, env: MemoryGameAssistEnv, seeds: Sequence[int]) -> EvalResult:
+def evaluate_agent(agent: MaxQAgent | FlatQAgent, env: MemoryGameAssistEnv, seeds: Sequence[int],
+                   mode: ExecutionMode | str = ExecutionMode.RECURSIVE) -> EvalResult:
     """Greedy play (no exploration, no learning) of the games ``seeds``.
 
     Args:
-        agent: A learner; MAXQ plays in recursive execution.
+        agent: A learner.
         env: The environment (reset with each seed).
         seeds: One game per seed.
+        mode: MAXQ's execution: recursive (the default, as in training) or hierarchical
+            greedy (re-decided from the Root before every primitive). Ignored for flat Q.
     """
     if not seeds:
         raise ValueError("evaluate_agent needs at least one game seed")
+    kwargs = {"mode": mode} if isinstance(agent, MaxQAgent) else {}
     returns, undesired, steps, truncated, questions = [], [], [], [], []
     for seed in seeds:
-        stats = agent.run_episode(env, learn=False, explore=False, seed=seed)
+        stats = agent.run_episode(env, learn=False, explore=False, seed=seed, **kwargs)
         returns.append(stats.episode_return)
         undesired.append(env.stats["undesired"])
         steps.append(stats.steps)
@@ -539,6 +594,7 @@ class TrainOptions:
         flat_eval_every: Episodes between flat-Q evaluations.
         eval_games: Games per evaluation.
         eval_seed_base: Seed of the first evaluation game.
+        refresh_episodes: :func:`refresh_root_values` games before the policy is saved.
     """
 
     out_dir: Path
@@ -551,6 +607,7 @@ class TrainOptions:
     flat_eval_every: int = 100
     eval_games: int = 20
     eval_seed_base: int = 1_000_000
+    refresh_episodes: int = REFRESH_EPISODES
 
     def __post_init__(self) -> None:
         if not self.seeds:
@@ -609,8 +666,8 @@ def train_stage1(
 ) -> TrainResult:
     """Stage-1 off-line training: MAXQ-Q (and flat Q for Figure 5) on every seed.
 
-    Writes into ``options.out_dir``: ``maxq_policy.json.gz`` (the first seed's MAXQ agent,
-    :func:`~services.deliberation.maxq.save_agent`), ``learning_curve.csv``
+    Writes into ``options.out_dir``: ``maxq_policy.json.gz`` (the first seed's MAXQ agent after
+    :func:`refresh_root_values`, :func:`~services.deliberation.maxq.save_agent`), ``learning_curve.csv``
     (:func:`write_curves_csv`) and ``learning_curve.png`` (:func:`plot_curves`).
 
     Args:
@@ -634,7 +691,7 @@ def train_stage1(
                                           on_episode)
             curves.append(curve)
             if algorithm == "maxq" and seed == options.seeds[0]:
-                save_agent(agent, policy_path)
+                save_agent(refresh_root_values(agent, seed, episodes=options.refresh_episodes), policy_path)
     rule = evaluate_rule_policy(make_env(), options.protocol("maxq").seeds())
     csv_path = write_curves_csv(curves, out / "learning_curve.csv")
     plot_path = plot_curves(curves, out / "learning_curve.png", rule_return=rule.mean_return)

@@ -32,7 +32,12 @@ State abstractions (per edge, Dietterich's safe kinds):
 - Instruct: ``(human_act, face_up, match)``; card identities, the answer and the user state
   are irrelevant (the paper's own example: instructing to flip back ignores card identities).
 - Help: ``(human_act, answer_known)``.
-- Primitives: ``(human_act, face_up, match, answer_known)``: what makes a line desired.
+- Primitives: ``(human_act, face_up, match, answer_known)``: what makes a line desired; and
+  for the two lines whose desirability depends on the robot's previous line, whether that
+  line makes this one a repetition: ``celebrate_match`` after a celebration (not twice in a
+  row) and ``help_hint`` after the answer to the question heard (a hint is then fine too).
+  Without that flag the two ``V`` entries pooled a desired and an undesired case (-1 and -21),
+  which is not a safe abstraction.
 """
 
 from __future__ import annotations
@@ -40,8 +45,11 @@ from __future__ import annotations
 from services.deliberation.maxq.graph import Primitive, Task, TaskGraph
 from services.deliberation.task.spaces import (
     ANSWER_KNOWN,
+    ANSWERS,
     FACE_UP,
     HUMAN_ACT,
+    HUMAN_ACTS,
+    LAST_ROBOT,
     MATCH,
     PRIMITIVES,
     QUESTION_IDS,
@@ -51,7 +59,7 @@ from services.deliberation.task.spaces import (
     U,
 )
 
-GRAPH_VERSION = "memory-game-2"
+GRAPH_VERSION = "memory-game-3"
 SECOND_LEVEL: dict[str, dict[str, tuple[str, ...]]] = {
     "Celebrate": {"CelebrateMatch": ("celebrate_match",)},
     "Encourage": {"Comfort": ("encourage_miss",), "KeepGoing": ("encourage_keep_going",)},
@@ -96,6 +104,23 @@ def _line_key(s) -> tuple:
     return (int(s[HUMAN_ACT]), int(s[FACE_UP]), int(s[MATCH]), int(s[ANSWER_KNOWN]))
 
 
+def _answer_heard(s) -> int | None:
+    heard = HUMAN_ACTS[int(s[HUMAN_ACT])]
+    return A[ANSWERS[heard][bool(s[ANSWER_KNOWN])]] if heard in ANSWERS else None
+
+
+def _celebrate_key(s) -> tuple:
+    return (*_line_key(s), int(s[LAST_ROBOT]) == A["celebrate_match"])
+
+
+def _hint_key(s) -> tuple:
+    return (*_line_key(s), int(s[LAST_ROBOT]) == _answer_heard(s))
+
+
+_PRIMITIVE_KEYS = {"celebrate_match": (_celebrate_key, "line+after-celebrate"),
+                   "help_hint": (_hint_key, "line+after-answer")}
+
+
 def memory_game_graph() -> TaskGraph:
     """The task graph (see the module docstring)."""
     tasks: list[Task] = []
@@ -116,6 +141,9 @@ def memory_game_graph() -> TaskGraph:
                               abstraction_id=f"{GRAPH_VERSION}/Say{sub}", description="evokes primitives only"))
     tasks.insert(0, Task("Root", tuple(SECOND_LEVEL), lambda s: False, abstract=_root_key, level=0,
                          abstraction_id=f"{GRAPH_VERSION}/Root", description="the memory game"))
-    primitives = [Primitive(p.name, i, abstract=_line_key, abstraction_id=f"{GRAPH_VERSION}/line",
-                            description=f"{p.behaviour} ({p.variant or 'any'})") for i, p in enumerate(PRIMITIVES)]
+    primitives = []
+    for i, p in enumerate(PRIMITIVES):
+        key, label = _PRIMITIVE_KEYS.get(p.name, (_line_key, "line"))
+        primitives.append(Primitive(p.name, i, abstract=key, abstraction_id=f"{GRAPH_VERSION}/{label}",
+                                    description=f"{p.behaviour} ({p.variant or 'any'})"))
     return TaskGraph("Root", tasks, primitives, name=GRAPH_VERSION)

@@ -4,6 +4,7 @@ decomposition on visited states, and persistence of a trained agent."""
 from __future__ import annotations
 
 import dataclasses
+import random
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ from services.deliberation.maxq.persistence import AlgorithmMismatchError
 from services.deliberation.task.env import MemoryGameAssistEnv
 from services.deliberation.task.graph import SECOND_LEVEL, memory_game_graph
 from services.deliberation.task.spaces import FAMILIES, PRIMITIVES, A
-from tests.unit.task.support import SETTINGS, TRAIN_EPISODES, obs
+from tests.unit.task.support import PERFECT_SENSES, SETTINGS, TRAIN_EPISODES, error_models, obs
 
 
 def test_the_graph_validates_with_four_levels_under_the_root() -> None:
@@ -139,6 +140,31 @@ def test_abstractions_ignore_what_their_task_does_not_need() -> None:
     for name in ("Celebrate", "Encourage", "FlipBack", "SayFlipBack", "Recall", "SayRecall"):
         task = g.task(name)
         assert all(task.key(child, a) == () for child in task.children)
+
+
+def test_each_lines_value_key_determines_whether_the_line_is_desired() -> None:
+    """Dietterich's safety condition for V: the reward of a primitive must depend only on its
+    abstracted state. With perfect senses, every situation a random robot meets that shares a
+    line's key (and where the robot heard the person right) must agree on whether the line is
+    desired (the -20 of an undesired one)."""
+    env = MemoryGameAssistEnv(error_models=error_models(**PERFECT_SENSES))
+    g = memory_game_graph()
+    rng = random.Random(5)
+    seen: dict[tuple[str, object], set[bool]] = {}
+    for game in range(40):
+        o, _ = env.reset(seed=500 + game)
+        done = False
+        while not done:
+            desired = env.desired()
+            if env._obs_act == env._p.last_act:  # speech stays 99 % right at best: skip a misheard question
+                for p in g.primitives.values():
+                    seen.setdefault((p.name, p.key(o)), set()).add(p.name in desired)
+            o, _, terminated, truncated, _ = env.step(rng.randrange(len(PRIMITIVES)))
+            done = terminated or truncated
+    pooled = sorted(key for key, values in seen.items() if len(values) > 1)
+    assert not pooled
+    again = g.primitives["celebrate_match"].key(obs(A["celebrate_match"], "idle", 2, 1))
+    assert ("celebrate_match", again) in seen  # the games did meet the case a second celebration is in
 
 
 def test_the_abstractions_store_fewer_entries_than_flat_q_on_the_same_games() -> None:

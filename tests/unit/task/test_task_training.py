@@ -18,12 +18,15 @@ from services.deliberation.training import (
     CONVERGENCE_BAND,
     CSV_FIELDS,
     EvalProtocol,
+    EvalResult,
     LearnerSettings,
     TrainOptions,
     convergence_episode,
     evaluate_rule_policy,
     final_return,
+    evaluate_agent,
     learning_curve,
+    make_agent,
     make_env,
     moving_average,
     train_stage1,
@@ -87,7 +90,7 @@ def test_the_rule_policy_baseline_is_deterministic() -> None:
 
 def small_options(out: Path) -> TrainOptions:
     return TrainOptions(out_dir=out, seeds=(0,), maxq_episodes=6, flat_episodes=6, maxq_eval_every=3,
-                        flat_eval_every=3, eval_games=2)
+                        flat_eval_every=3, eval_games=2, refresh_episodes=2)
 
 
 def test_train_stage1_writes_the_policy_the_curves_and_the_figure(tmp_path: Path) -> None:
@@ -96,7 +99,7 @@ def test_train_stage1_writes_the_policy_the_curves_and_the_figure(tmp_path: Path
                           on_episode=lambda done, latest: episodes.append(done))
     assert [n for _, n in starts] == [6, 6] and episodes == [1, 2, 3, 4, 5, 6] * 2
     agent = load_maxq(result.policy, memory_game_graph())
-    assert agent.episodes_trained == 6 and agent.table_entries() > 0
+    assert agent.episodes_trained == 6 + 2 and agent.table_entries() > 0  # training, then the refresh
     rows = list(csv.reader(result.csv.open()))
     assert tuple(rows[0]) == CSV_FIELDS
     assert [(r[0], r[2]) for r in rows[1:]] == [(a, e) for a in ("maxq", "flat") for e in ("0", "3", "6")]
@@ -158,3 +161,35 @@ def test_the_sweep_prefers_the_faster_of_equally_good_configurations() -> None:
             {"final_return": 20.0, "episodes_to_converge": 50.0},
             {"final_return": 39.0, "episodes_to_converge": None}]
     assert learning.choose(rows) == rows[1]
+
+
+def _played(returns: list[float]) -> EvalResult:
+    return EvalResult(mean_return=sum(returns) / len(returns), undesired=0.0, steps=0.0, truncated=0.0,
+                      returns=tuple(returns))
+
+
+def test_the_test_game_comparison_pairs_games_and_separately_spans_the_seeds() -> None:
+    maxq = [_played([10.0, 20.0, 30.0, 40.0]), _played([12.0, 22.0, 28.0, 42.0])]
+    flat = [_played([9.0, 22.0, 26.0, 40.0]), _played([11.0, 20.0, 28.0, 38.0])]  # per game: +1, 0, +2, +2
+    c = learning.compare_on_test_games(maxq, flat)
+    paired = c["paired_per_game"]
+    assert paired["games"] == 4 and paired["mean_difference"] == pytest.approx(1.25)
+    assert paired["maxq_better_games"] == 3 and paired["flat_better_games"] == 0  # one game is level
+    low, high = paired["ci95"]
+    assert low < 1.25 < high
+    seeds = c["over_seeds"]
+    assert seeds["mean_difference"] == pytest.approx(1.25) and seeds["ci95"][0] < 1.25 < seeds["ci95"][1]
+    with pytest.raises(ValueError):
+        learning.compare_on_test_games(maxq, [_played([1.0, 2.0])])
+
+
+def test_maxq_is_evaluated_in_either_execution_mode_on_the_same_games() -> None:
+    env = make_env()
+    agent = make_agent("maxq", LearnerSettings(alpha=0.2, epsilon_decay=0.9, initial_value=1.0), 4, env)
+    for episode in range(10):
+        agent.train_episode(env, seed=4 if episode == 0 else None)
+    seeds = [7, 8]
+    recursive = evaluate_agent(agent, env, seeds)
+    assert evaluate_agent(agent, env, seeds) == recursive  # seeded games, no learning: the same play
+    greedy = evaluate_agent(agent, env, seeds, mode="hierarchical_greedy")
+    assert len(greedy.returns) == 2 and agent.episodes_trained == 10
