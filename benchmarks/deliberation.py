@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
 import statistics
 import sys
 import tempfile
@@ -41,10 +42,19 @@ from services.deliberation.store import Entry, UserStore
 from services.deliberation.store_bench import measure_user_load
 
 ROBOT = "bench"
-STATES = [{"human_act": a, "face_up": up, "match": m, "user_state": u, "last_robot": "instruct_flip_cards"}
-          for a in ("flip", "idle", "ask_help") for up in (0, 1, 2) for m in (0, 1) if m == 0 or up == 2
-          for u in ("stressed", "neutral")]
-"""Distinct states the queries cycle through, so first (uncached) evaluations count in the tail."""
+def all_states(seed: int = 0) -> list[dict[str, object]]:
+    """Every described state the policy answers (6,480), in a seeded order.
+
+    Each query of the run asks a state not asked before, so the policy's cached explanations
+    (``MaxQPolicy.explain``) never answer: the figure is the cost of a fresh answer.
+    """
+    from services.deliberation.task.spaces import HUMAN_ACTS, PRIMITIVES, USER_STATES
+
+    states = [{"last_robot": last, "human_act": act, "face_up": up, "match": m, "answer_known": k, "user_state": u}
+              for last in [p.name for p in PRIMITIVES] + ["start"] for act in HUMAN_ACTS for up in (0, 1, 2)
+              for m in (0, 1) for k in (0, 1) for u in USER_STATES]
+    random.Random(seed).shuffle(states)
+    return states
 
 
 def _wait(pred, timeout: float, what: str) -> None:
@@ -75,8 +85,11 @@ def policy_queries(tmp: Path, stage1: Path, rounds: int, per_round: int) -> dict
         with ZenohBus("bench", net.for_tool()) as bus, \
                 zenoh.open(raw_config(connect=[f"tcp/127.0.0.1:{raw_port}"])) as raw:
             _wait(lambda: bus.alive(liveliness_key(ROBOT, "deliberation"), timeout=0.5), 60, "deliberation")
-            reqs = [PolicyRequest(user_id="bench-person", state=st) for st in STATES]
-            req = reqs[0]
+            states = all_states()
+            if rounds * per_round + 1 > len(states):
+                raise ValueError(f"{rounds * per_round} queries would repeat states (there are {len(states)})")
+            reqs = iter([PolicyRequest(user_id="bench-person", state=st) for st in states])
+            req = next(reqs)
             payload = encode(req, src="bench", seq=1)
             key = raw_key("q", "callback")
             _wait(lambda: any(r.ok for r in raw.get(key, payload=payload, timeout=1)), 30, "raw queryable")
@@ -87,10 +100,10 @@ def policy_queries(tmp: Path, stage1: Path, rounds: int, per_round: int) -> dict
             for r in range(rounds):
                 for form in (("ours", "raw") if r % 2 == 0 else ("raw", "ours")):
                     samples = []
-                    for i in range(per_round):
+                    for _ in range(per_round):
                         t = time.perf_counter_ns()
                         if form == "ours":
-                            reply = bus.query(topics.DELIB_POLICY_Q, ROBOT, reqs[i % len(reqs)])
+                            reply = bus.query(topics.DELIB_POLICY_Q, ROBOT, next(reqs))
                         else:
                             reply = next(iter(raw.get(key, payload=payload, timeout=2)))
                             msgpack.unpackb(reply.ok.payload.to_bytes())

@@ -496,10 +496,11 @@ class MaxQPolicy:
         return answer
 
     def _explain(self, agent: MaxQAgent, obs: tuple[int, ...]) -> dict[str, Any]:
-        d = agent.decompose(obs)
+        d, values = agent.explain(obs)
         prim = self.graph.primitives[d.primitive]
         return {"primitive": prim.name, "behaviour": PRIMITIVES[prim.action].behaviour,
-                "family": PRIMITIVES[prim.action].family, "path": list(d.path), "values": self.root_values(agent, obs)}
+                "family": PRIMITIVES[prim.action].family, "path": list(d.path),
+                "values": {c: round(v, 3) for c, v in values.items()}}
 
 
 def parse_state(state: dict[str, Any]) -> tuple[int, ...]:

@@ -482,10 +482,33 @@ class MaxQAgent:
         Raises:
             ValueError: If ``task`` is terminal in ``state``.
         """
+        return self._decompose(state, self._graph.root if task is None else task, {})
+
+    def explain(self, state: Any, task: str | None = None) -> tuple[Decomposition, dict[str, float]]:
+        """:meth:`decompose` and the task's choice values, from one evaluation of the hierarchy.
+
+        Returns:
+            The decomposition of ``V(task, s)`` and ``{child: Q~(task, s, child)}`` (``V + C~``,
+            what the choice is made by) for every child applicable in ``state``; the same as
+            :meth:`decompose` and :meth:`q` with ``inside=True``, at about half their cost.
+
+        Raises:
+            ValueError: If ``task`` is terminal in ``state``.
+        """
         name = self._graph.root if task is None else task
+        cache: dict[str, _Evaluation] = {}
+        decomposition = self._decompose(state, name, cache)
+        node = self._graph.tasks[name]
+        values = {}
+        for child in self._graph.available_children(name, state):
+            sub = self._graph.tasks.get(child)
+            v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache)[0]
+            values[child] = v + self._c_inside(node, state, child)
+        return decomposition, values
+
+    def _decompose(self, state: Any, name: str, cache: dict[str, _Evaluation]) -> Decomposition:
         if self._graph.task(name).is_terminal(state):
             raise ValueError(f"task {name!r} is terminal in state {state!r}; nothing to decompose")
-        cache: dict[str, _Evaluation] = {}
         steps: list[DecompositionStep] = []
         while name in self._graph.tasks:
             node = self._graph.tasks[name]

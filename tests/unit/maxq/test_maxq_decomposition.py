@@ -94,3 +94,34 @@ def test_identity_holds_on_random_tables_over_every_taxi_state() -> None:
         assert d.path[1] == ("Put" if taxi.passenger == IN_TAXI else "Get")
         checked += 1
     assert checked == 400
+
+
+def test_explain_is_decompose_and_the_inside_choice_values_in_one_evaluation() -> None:
+    agent = MaxQAgent(pseudo_graph())
+    t = agent.tables
+    t.v.update({("p1", 0): -1.0, ("p2", 0): -2.0, ("p3", 0): -5.0})
+    t.c_inside.update({("A", 0, "p1"): -10.0, ("A", 0, "p2"): -3.0})
+    t.c.update({("A", 0, "p1"): -1.0, ("A", 0, "p2"): -4.0, ("Root", 0, "A"): 2.0, ("Root", 0, "p3"): 0.0})
+    d, values = agent.explain(0)
+    assert d == agent.decompose(0)
+    assert values == {"A": agent.q("Root", 0, "A", inside=True), "p3": agent.q("Root", 0, "p3", inside=True)}
+    d_a, values_a = agent.explain(0, task="A")
+    assert d_a == agent.decompose(0, task="A") and values_a == {"p1": -11.0, "p2": -5.0}
+
+
+def test_explain_agrees_with_decompose_and_q_on_random_taxi_tables() -> None:
+    graph = taxi_task_graph()
+    agent = MaxQAgent(graph)
+    rng = np.random.default_rng(11)
+    for s in range(500):
+        for name, primitive in graph.primitives.items():
+            agent.tables.v.setdefault((name, primitive.key(s)), float(rng.normal()))
+        for name, task in graph.tasks.items():
+            for child in task.children:
+                agent.tables.c.setdefault((name, task.key(child, s), child), float(rng.normal()))
+    for s in range(500):
+        if decode_taxi(s).passenger == decode_taxi(s).destination:
+            continue
+        d, values = agent.explain(s)
+        assert d == agent.decompose(s)
+        assert values == {c: agent.q("Root", s, c, inside=True) for c in graph.available_children("Root", s)}
