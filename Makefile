@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml deploy/debian-packages.txt
 	@bash deploy/install-system-packages.sh
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
-	@$(PY) -m pip install --quiet --disable-pip-version-check -e ".[test]"
+	@$(PY) -m pip install --quiet --disable-pip-version-check -e ".[test,bench]"
 	@rm -f $(VENV)/.installed-* && touch $@
 
 setup: $(STAMP)
