@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import logging
+import os
 import tempfile
 import time
 from pathlib import Path
+from unittest import mock
 
 from rich.console import Console
 
@@ -120,6 +122,30 @@ class Transcript:
         return ("turns back " if move["kind"] == "flip_back" else "removes the pair ") + cells
 
 
+def prepare_stage1(profile: str | None, env: dict[str, str], console: Console) -> None:
+    """Train and cache the stage-1 policy here, with a message, if deliberation would have to at start.
+
+    Deliberation trains it on first use (about a minute for the shipped settings); done here, the
+    person sees why the first run waits, and the service comes up at once with the cached file.
+    """
+    from services.deliberation.config import DeliberationConfig
+    from services.deliberation.learned import ensure_stage1, stage1_cache_path
+
+    with mock.patch.dict(os.environ, env):
+        cfg = load_config(DeliberationConfig, "deliberation", profile=profile)
+    if cfg.deliberation.policy != "maxq":
+        return
+    learned, data_dir, seed = cfg.deliberation.learned, cfg.common.data_dir, cfg.common.seed
+    path = learned.stage1_file or stage1_cache_path(learned, data_dir, seed)
+    if path.exists():
+        return
+    t0 = time.monotonic()
+    with console.status(f"training the stage-1 policy on the simulated person (first run: {learned.stage1_episodes} "
+                        f"games and a refresh, seed {seed}) ..."):
+        ensure_stage1(learned, data_dir, seed)
+    console.print(f"stage-1 policy trained in {time.monotonic() - t0:.0f} s, cached in {path}")
+
+
 def run_demo(profile: str | None, time_scale: float, seed: int, person: str, timeout: float,
              log_dir: Path | None, console: Console) -> int:
     """Run the demo; 0 when a whole game was played and everything stopped cleanly."""
@@ -142,6 +168,7 @@ def run_demo(profile: str | None, time_scale: float, seed: int, person: str, tim
     sup = Supervisor(list(SERVICES), env=env, log_dir=logs, restart=False)
     console.print(f"[bold]Brian demo[/bold]: six processes on loopback ports {port}-{port + len(SERVICES) - 1}, "
                   f"time x{time_scale:g}, person '{person}', seed {seed}; logs in {logs}")
+    prepare_stage1(profile, env, console)
     started = time.monotonic()
     sup.start()
     code = 1

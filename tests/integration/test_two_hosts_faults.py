@@ -62,8 +62,9 @@ def test_a_30s_link_cut_keeps_the_robot_safe_and_everything_reconnects_as_after_
     # -- 1. cut the link for 30 s -------------------------------------------------------------
     t_cut, w_cut = time.monotonic(), time.time()
     hosts.link(False)
-    obs.wait_for(lambda: not (obs.alive & set(ROBOT_SERVICES)), LEASE_S + ROUTER_STALL_S,
-                 "the robot to vanish from the edge")
+    # Lease expiry plus the router's stall as it drops the dead links (zenoh#2718) took 13-20 s
+    # in runs here; the edge must have noticed before the link returns.
+    obs.wait_for(lambda: not (obs.alive & set(ROBOT_SERVICES)), CUT_S - 1.0, "the robot to vanish from the edge")
     fig["cut_robot_gone_at_edge_s"] = round(time.monotonic() - t_cut, 2)
     # The cut is the fault: it is held for its length, failing at once if anything crosses it.
     quiet_from = time.monotonic()
