@@ -100,6 +100,10 @@ class BoardTracker:
                 back.append((i, old[1], conf))
             elif transition == ("face_up", "empty"):
                 removed.append((i, old[1], conf))
+            elif transition == ("face_down", "empty") and self.group_frames > 0:
+                # Turned up and taken away unseen (under the hand, between frames): only a match
+                # leaves the board, so this is the other card of a pair removed now or soon.
+                removed.append((i, None, conf))
             else:
                 self.inconsistent += 1
         if self.group_frames > 0:
@@ -132,12 +136,36 @@ class BoardTracker:
                 continue
             age = self._pending_age[name] = self._pending_age.get(name, -1) + 1
             waiting = [i for i, c in enumerate(self.cells)
-                       if c.believed is not None and c.believed[0] == "face_up"
-                       and (c.occluded or (c.candidate is not None and c.candidate[0] == target[name]))]
+                       if c.believed is not None and (
+                           (c.believed[0] == "face_up"
+                            and (c.occluded or (c.candidate is not None and c.candidate[0] == target[name])))
+                           # A pair leaves together: a lone removed card waits for a face-down
+                           # card under the hand, or on its way to empty (it was turned up unseen).
+                           or (name == "pair_removed" and c.believed[0] == "face_down"
+                               and (c.occluded or (c.candidate is not None and c.candidate[0] == "empty"))))]
             if flush_all or len(items) >= 2 or not waiting or age >= self.group_frames:
-                out.append(self._event(name, items))
+                out += self._removal(items) if name == "pair_removed" else [self._event(name, items)]
                 del self._pending[name]
                 del self._pending_age[name]
+        return out
+
+    def _removal(self, items: list[tuple[int, str | None, float]]) -> list[BoardEvent]:
+        """A pair removal; a card of it never seen face up gets its partner's face, and the flip
+        and match it must have had are reported first. An unseen card without a partner is
+        counted inconsistent."""
+        known = [f for _, f, _ in items if f is not None]
+        if not known:
+            self.inconsistent += len(items)
+            return []
+        face = known[0]
+        out = []
+        for i, f, conf in items:
+            if f is None:
+                out.append(BoardEvent("card_flipped_up", (i,), (face,), conf))
+        filled = [(i, f if f is not None else face, conf) for i, f, conf in items]
+        if len(filled) != len(known):
+            out.append(self._event("pair_matched", filled))
+        out.append(self._event("pair_removed", filled))
         return out
 
     @staticmethod

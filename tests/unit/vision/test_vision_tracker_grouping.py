@@ -121,3 +121,25 @@ def _play(seed: int, cam: random.Random) -> tuple[list, list]:
 def test_a_whole_game_with_hands_hiding_either_card_of_a_move_is_reported_exactly(seed: int) -> None:
     expected, got = _play(seed, random.Random(500 + seed))
     assert [(e.event, frozenset(e.cells)) for e in got] == expected
+
+
+def test_a_card_turned_up_and_taken_away_unseen_is_inferred_from_its_partner(tracker: BoardTracker) -> None:
+    """Only a match leaves the board: a face-down card gone with a removed card was its match."""
+    feed(tracker, [frame(up={11: "apple"})] * 3)
+    events = [e for es in feed(tracker, [frame(up={11: "apple"}, occluded=(1,))] * 2 + [frame(empty=(1, 11))] * 4)
+              for e in es]
+    assert [(e.event, set(e.cells), set(e.faces)) for e in events] == [
+        ("card_flipped_up", {1}, {"apple"}), ("pair_matched", {1, 11}, {"apple"}), ("pair_removed", {1, 11}, {"apple"})]
+
+
+def test_the_unseen_card_may_show_empty_frames_after_its_partner(tracker: BoardTracker) -> None:
+    feed(tracker, [frame(up={11: "apple"})] * 3)
+    frames = [frame(empty=(11,), occluded=(1,))] * 2 + [frame(empty=(1, 11))] * 4  # within group_frames (3)
+    events = [e for es in feed(tracker, frames) for e in es]
+    assert [(e.event, set(e.cells)) for e in events] == [
+        ("card_flipped_up", {1}), ("pair_matched", {1, 11}), ("pair_removed", {1, 11})]
+
+
+def test_a_face_down_card_gone_with_no_removal_is_counted_not_reported(tracker: BoardTracker) -> None:
+    events = [e for es in feed(tracker, [frame(empty=(5,))] * 10) for e in es]
+    assert events == [] and tracker.inconsistent == 1
