@@ -33,13 +33,12 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from benchmarks._util import Children, machine_info, percentile, stop_on_stdin_eof, summarize_rounds
+from benchmarks._util import Children, machine_info, percentile, start_watchdog, stop_on_stdin_eof, summarize_rounds
 from common import topics
 from common.bus import Inbox, Publisher, ZenohBus
 from common.config import CommonSettings, NetworkSettings
@@ -315,15 +314,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_term)
 
-    def overrun() -> None:
-        print(f"benchmark: over its {plan.budget_s:.0f} s budget; aborting", file=sys.stderr, flush=True)
-        children.kill_all()
-        print(json.dumps({"benchmark": "actuation", "error": f"over budget ({plan.budget_s:.0f} s)"}), flush=True)
-        os._exit(3)
-
-    watchdog = threading.Timer(plan.budget_s, overrun)
-    watchdog.daemon = True
-    watchdog.start()
+    watchdog = start_watchdog(plan.budget_s, children.kill_all, "actuation")
     log = lambda s: print(f"[actuation] {s}", file=sys.stderr, flush=True)  # noqa: E731
     try:
         res = measure(plan, children, log)

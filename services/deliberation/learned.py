@@ -475,8 +475,7 @@ class MaxQPolicy:
         For a person who reads stressed these include their relief values (see
         :class:`PersonAgent`); otherwise they are ``Q(Root, s, family)``.
         """
-        root = self.graph.root
-        return {c: round(agent.q(root, obs, c, inside=True), 3) for c in self.graph.available_children(root, obs)}
+        return _rounded(agent.explain(obs)[1])
 
     def explain(self, agent: MaxQAgent, state: dict[str, Any], user_id: str | None = None) -> dict[str, Any]:
         """The greedy choice for a described state: primitive, path and root values.
@@ -500,7 +499,11 @@ class MaxQPolicy:
         prim = self.graph.primitives[d.primitive]
         return {"primitive": prim.name, "behaviour": PRIMITIVES[prim.action].behaviour,
                 "family": PRIMITIVES[prim.action].family, "path": list(d.path),
-                "values": {c: round(v, 3) for c, v in values.items()}}
+                "values": _rounded(values)}
+
+
+def _rounded(values: dict[str, float]) -> dict[str, float]:
+    return {c: round(v, 3) for c, v in values.items()}
 
 
 def parse_state(state: dict[str, Any]) -> tuple[int, ...]:

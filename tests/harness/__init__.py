@@ -29,6 +29,29 @@ class WaitTimeout(AssertionError):
     """A predicate did not become true in time."""
 
 
+def wait_on(cond: threading.Condition, predicate: Callable[[], Any], timeout: float, what: str = "",
+            check: Callable[[], None] | None = None) -> Any:
+    """Wait until ``predicate()`` is truthy, re-checked whenever ``cond`` is notified; return its value.
+
+    ``check`` runs between waits and may raise (e.g. the process being waited on has died).
+
+    Raises:
+        WaitTimeout: after ``timeout`` seconds.
+    """
+    deadline = time.monotonic() + timeout
+    with cond:
+        while True:
+            value = predicate()
+            if value:
+                return value
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise WaitTimeout(f"timed out after {timeout} s waiting for {what or predicate}")
+            if check is not None:
+                check()
+            cond.wait(min(left, 0.25))
+
+
 class System:
     """A set of running services plus a recording tool session on the same bus."""
 
@@ -119,16 +142,7 @@ class System:
 
     def wait_for(self, predicate: Callable[[], Any], timeout: float = DEFAULT_TIMEOUT, what: str = "") -> Any:
         """Wait until ``predicate()`` is truthy (re-checked on every recorded message); return it."""
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while True:
-                value = predicate()
-                if value:
-                    return value
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise WaitTimeout(f"timed out after {timeout} s waiting for {what or predicate}")
-                self._cond.wait(min(left, 0.25))
+        return wait_on(self._cond, predicate, timeout, what)
 
     def wait_message(self, topic: Topic, match: Callable[[Any], bool] = lambda m: True,
                      timeout: float = DEFAULT_TIMEOUT) -> Any:

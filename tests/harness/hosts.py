@@ -16,7 +16,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,15 +25,13 @@ from typing import Any
 
 import pytest
 
+from tests.harness import wait_on
+
 ROOT = Path(__file__).resolve().parents[2]
 BRIAN = [sys.executable, "-m", "services.cli.main"]
 EDGE_IP, ROBOT_IP = "10.213.0.1", "10.213.0.2"
 EDGE_SERVICES = ("deliberation",)
 ROBOT_SERVICES = ("vision", "speech", "physio", "actuation", "sim")
-
-
-class WaitTimeout(AssertionError):
-    """A predicate did not become true in time."""
 
 
 def need_root() -> None:
@@ -251,18 +248,12 @@ class Observer:
 
     def wait_for(self, predicate: Callable[[], Any], timeout: float, what: str = "") -> Any:
         """Wait until ``predicate()`` is truthy (re-checked on every report); return its value."""
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while True:
-                value = predicate()
-                if value:
-                    return value
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise WaitTimeout(f"timed out after {timeout} s waiting for {what or predicate}")
-                if self._proc.poll() is not None:
-                    raise AssertionError(f"the observer exited ({self._proc.returncode}) waiting for {what}")
-                self._cond.wait(min(left, 0.25))
+
+        def observer_alive() -> None:
+            if self._proc.poll() is not None:
+                raise AssertionError(f"the observer exited ({self._proc.returncode}) waiting for {what}")
+
+        return wait_on(self._cond, predicate, timeout, what, check=observer_alive)
 
     def messages(self, key: str, since: float = float("-inf")) -> list[dict[str, Any]]:
         """Data of every message seen on ``<service>/<stream>`` ``key`` at or after ``since``."""

@@ -25,6 +25,25 @@ SEED = 11
 KILLS = 8
 
 
+def _kill_at_random(system, svc: str, rng: random.Random, back_within: float,
+                    just_before=lambda: None) -> tuple[float, float, object]:
+    """SIGKILL ``svc`` at a seeded moment 0-0.5 s on.
+
+    Returns the kill's ``time.monotonic()``, the seconds until a new process's token is seen, and
+    what ``just_before()`` (called right before the kill) returned.
+    """
+    at = time.monotonic() + rng.random() * 0.5
+    system.wait_for(lambda: time.monotonic() >= at, 2, "the kill moment")
+    old = system.supervisor.pid(svc)
+    noted = just_before()
+    os.kill(old, signal.SIGKILL)
+    t0 = time.monotonic()
+    system.wait_for(lambda: svc not in system.alive, 15, f"{svc}'s token to go")
+    system.wait_for(lambda: (p := system.supervisor.pid(svc)) and p != old and svc in system.alive, back_within,
+                    f"{svc} to come back")
+    return t0, round(time.monotonic() - t0, 2), noted
+
+
 def test_each_service_killed_at_random_comes_back_under_the_supervisor(system_factory, capsys) -> None:
     rng = random.Random(SEED)
     system = system_factory(restart=True).start()
@@ -32,15 +51,7 @@ def test_each_service_killed_at_random_comes_back_under_the_supervisor(system_fa
     rng.shuffle(order)
     back_s = []
     for svc in order:
-        old = system.supervisor.pid(svc)
-        at = time.monotonic() + rng.random() * 0.5  # a seeded random moment, 0-0.5 s on
-        system.wait_for(lambda: time.monotonic() >= at, 2, "the kill moment")
-        os.kill(old, signal.SIGKILL)
-        t0 = time.monotonic()
-        system.wait_for(lambda: svc not in system.alive, 15, f"{svc}'s token to go")
-        system.wait_for(lambda: (p := system.supervisor.pid(svc)) and p != old and svc in system.alive, 20,
-                        f"{svc} to come back")
-        back_s.append(round(time.monotonic() - t0, 2))
+        back_s.append(_kill_at_random(system, svc, rng, back_within=20)[1])
     assert set(topics.SERVICES) <= system.alive
     with capsys.disabled():
         print("\nkill figures:", json.dumps({"kills": len(order), "survived": len(back_s), "order": order,
@@ -89,16 +100,9 @@ def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_
         if len(games("ended")) == len(games("started")):
             play()  # the game ended between kills: the next kills land in the person's next game
         before = _users(system, "export").export  # what deliberation reports as stored: acknowledged too
-        at = time.monotonic() + rng.random() * 0.5  # a seeded random moment, 0-0.5 s on
-        system.wait_for(lambda: time.monotonic() >= at, 2, "the kill moment")
-        old = system.supervisor.pid(svc)
-        acked = max(_acked(system), before["seq"])
-        os.kill(old, signal.SIGKILL)
-        t0 = time.monotonic()
-        system.wait_for(lambda: svc not in system.alive, 15, f"{svc}'s token to go")
-        system.wait_for(lambda: (p := system.supervisor.pid(svc)) and p != old and svc in system.alive, 30,
-                        f"{svc} to come back")
-        back_s.append(round(time.monotonic() - t0, 2))
+        t0, back, acked = _kill_at_random(system, svc, rng, back_within=30,
+                                          just_before=lambda: max(_acked(system), before["seq"]))
+        back_s.append(back)
         after = system.wait_for(lambda: _export_or_none(system), 15, "deliberation to answer")
         # Every acknowledged update is in the store after the kill; a stored entry never vanishes,
         # and if nothing was committed since, the person's values are exactly as acknowledged.

@@ -70,7 +70,6 @@ class MicrophoneSource(AudioSource):
     """Streams the microphone into the recogniser."""
 
     name = "microphone"
-    hears_robot = True  # type: ignore[assignment]  # the robot's loudspeaker is in the same room
 
     def __init__(self, host: AudioHost, settings: SpeechSettings, seed: int = 0, sd: Any = None) -> None:
         """Args:
@@ -96,6 +95,11 @@ class MicrophoneSource(AudioSource):
         self.problem: str | None = None
         self.overflows = 0
         self.blocks = 0
+
+    @property
+    def hears_robot(self) -> bool:
+        """True: the robot's loudspeaker is in the same room."""
+        return True
 
     def start(self) -> None:
         """Open the device (or report why not and retry later)."""

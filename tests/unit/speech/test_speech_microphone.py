@@ -151,3 +151,7 @@ def test_a_real_microphone_delivers_audio() -> None:
         time.sleep(0.05)  # waiting on real hardware, bounded
     src.close()
     assert any(c.samples is not None and len(c.samples) > 0 for c in host.chunks), src.notes()
+
+
+def test_a_microphone_hears_the_robot_so_the_own_voice_gate_is_on_by_default() -> None:
+    assert MicrophoneSource(Host(), settings(), sd=FakeSoundDevice()).hears_robot
