@@ -52,8 +52,8 @@ from common.messages.base import Envelope, decode, encode
 from common.messages.deliberation import Decision
 from common.messages.sim import PersonAct
 from common.messages.system import Echo, StatusRequest
-from common.service import Service, on
-from common.topics import echo_queryable, status_queryable
+from common.service import Service, on, serve
+from common.topics import Queryable, echo_queryable, status_queryable
 
 MODULE = "benchmarks.bus"
 ROBOT = "bench"
@@ -67,6 +67,9 @@ QUERY_TIMEOUT_S = 2.0
 PONG_TIMEOUT_S = 2.0
 BURST_TIMEOUT_S = 20.0
 READY_TIMEOUT_S = 20.0
+
+ECHO_QUEUED = Queryable("sim", "echo_queued", Echo, Echo, "echo, answered on the loop thread (not inline)")
+"""The benchmark service's second echo: like the framework's, but queued to the loop thread."""
 
 RAW_PREFIX = "benchraw"
 RAW_QUERY_FORMS = ("callback", "channel", "direct")
@@ -119,6 +122,11 @@ class BenchSim(Service):
 
     def configure(self) -> None:
         self._bursts: Counter[str] = Counter()
+
+    @serve(ECHO_QUEUED)
+    def echo_queued(self, req: Echo, env: Envelope | None) -> Echo:
+        """``echo`` without ``inline``: every query takes the hop to the loop thread."""
+        return req
 
     @on(topics.DELIB_DECISION)
     def decided(self, msg: Decision, env: Envelope) -> None:
@@ -297,9 +305,9 @@ class Ours:
         while self.inbox.get(timeout=0) is not None:
             pass
 
-    def query_round(self, n: int) -> list[int]:
+    def query_round(self, n: int, queued: bool = False) -> list[int]:
         out = []
-        bus, q, body = self.bus, self.echo_q, ECHO_BODY
+        bus, q, body = self.bus, ECHO_QUEUED if queued else self.echo_q, ECHO_BODY
         for _ in range(n):
             self.seq += 1
             i = self.seq
@@ -486,12 +494,14 @@ def measure(plan: Plan, children: Children, log: Callable[[str], None]) -> dict[
         log(f"children ready in {t_ready - t_start:.1f} s; warming up")
 
         def query(form: str, n: int) -> list[int]:
-            return ours.query_round(n) if form == "ours" else raw.query_round(form, n)
+            if form.startswith("ours"):
+                return ours.query_round(n, queued=form == "ours_queued")
+            return raw.query_round(form, n)
 
         def ping(form: str, n: int) -> list[int]:
             return ours.ping_round(n) if form == "ours" else raw.ping_round(form, n)
 
-        qforms = ["ours", *RAW_QUERY_FORMS]
+        qforms = ["ours", "ours_queued", *RAW_QUERY_FORMS]
         pforms = ["ours", *RAW_PUBSUB_FORMS]
         for f in qforms:
             query(f, plan.warmup)
@@ -551,6 +561,8 @@ def figures(plan: Plan, raw_results: dict[str, Any], info: dict[str, Any], total
         "overhead_bar": BAR,
         "overhead_ok": ratio < BAR,
         "overhead_ratio_paired": round(paired, 3),
+        "queued_query_p50_ms": r3(q["ours_queued"]["p50_ms"]),
+        "queued_overhead_ratio": round(q["ours_queued"]["p50_ms"] / q[raw_q_form]["p50_ms"], 3),
         "raw_query_forms_p50_ms": {f: r3(q[f]["p50_ms"]) for f in RAW_QUERY_FORMS},
         "overhead_ratio_vs_direct": round(q["ours"]["p50_ms"] / q["direct"]["p50_ms"], 3),
         "pubsub_rtt_p50_ms": r3(p["ours"]["p50_ms"]),
@@ -591,7 +603,8 @@ def render(fig: dict[str, Any]) -> None:
     for col in ("measurement", "p50", "p90", "p99", "round p50 min–max", "samples"):
         t.add_column(col, justify="left" if col == "measurement" else "right")
     names = {
-        ("query", "ours"): "query · ours (ZenohBus.query → Service echo)",
+        ("query", "ours"): "query · ours (ZenohBus.query → Service echo, inline)",
+        ("query", "ours_queued"): "query · ours, answered on the loop thread",
         ("query", "callback"): "query · raw, callback queryable",
         ("query", "channel"): "query · raw, channel queryable + thread",
         ("query", "direct"): "query · raw, direct callback (info only)",
@@ -621,6 +634,7 @@ def render(fig: dict[str, Any]) -> None:
     ts.add_row(f"overhead_ratio (query p50, vs raw {fig['raw_query_form']})", f"{fig['overhead_ratio']:.3f}",
                f"< {BAR} {ok}")
     ts.add_row("  same, median of per-round ratios (cross-check)", f"{fig['overhead_ratio_paired']:.3f}", "")
+    ts.add_row("query p50 ratio, answered on the loop thread (not inline)", f"{fig['queued_overhead_ratio']:.3f}", "")
     ts.add_row("query p50 vs raw direct callback (info)", f"{fig['overhead_ratio_vs_direct']:.3f}", "")
     ts.add_row(f"pub/sub RTT p50 ratio (vs raw {fig['raw_pubsub_form']})", f"{fig['pubsub_overhead_ratio']:.3f}", "")
     ts.add_row(f"throughput ratio (vs raw {fig['raw_burst_form']})", f"{fig['throughput_ratio']:.3f}", "")

@@ -260,13 +260,24 @@ class ZenohBus:
         return key
 
     # -- queries -----------------------------------------------------------------------------
-    def serve(self, queryable: Queryable, robot: str, inbox: Inbox) -> str:
-        """Declare ``queryable`` on ``robot``; each query is handed to ``inbox``."""
+    def serve(self, queryable: Queryable, robot: str, inbox: Inbox,
+              inline: Callable[[InboxItem], bool] | None = None) -> str:
+        """Declare ``queryable`` on ``robot``; each query is handed to ``inbox``.
+
+        Args:
+            queryable: What to serve.
+            robot: Whose.
+            inbox: Where queries go.
+            inline: Offered each query first, on the callback's thread; it returns True if it
+                answered the query there, False to have it queued to ``inbox`` instead.
+        """
         key = queryable.key(robot)
 
         def on_query(query: zenoh.Query) -> None:
             payload = query.payload
-            inbox.put(InboxItem("query", key, payload.to_bytes() if payload is not None else b"", query=query))
+            item = InboxItem("query", key, payload.to_bytes() if payload is not None else b"", query=query)
+            if inline is None or not inline(item):
+                inbox.put(item)
 
         self._entities.append(self.session.declare_queryable(key, on_query, complete=True))
         return key

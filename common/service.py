@@ -13,7 +13,9 @@ A service subclasses :class:`Service`, names its config class, and marks handler
 Lifecycle: ``__init__`` only stores the config (no I/O); :meth:`configure` validates and builds
 backends; :meth:`start` opens the bus, declares subscriptions, queryables and publishers, and
 declares the liveliness token last; :meth:`stop` runs on SIGINT/SIGTERM and undeclares
-everything. All handlers, timers and queries run on one loop thread, one at a time.
+everything. All handlers, timers and queries run one at a time: on the loop thread, or, for a
+queryable marked ``inline`` (quick answers such as ``status``), on Zenoh's callback thread
+when the loop is idle, under the same lock.
 """
 
 from __future__ import annotations
@@ -62,14 +64,30 @@ def on(topic: Topic) -> Callable[[Handler], Handler]:
     return mark
 
 
-def serve(queryable: Queryable) -> Callable[[Callable[..., Message]], Callable[..., Message]]:
-    """Mark a method as the server of ``queryable``; it returns the reply message."""
+def serve(queryable: Queryable, *, inline: bool = False) -> Callable[[Callable[..., Message]], Callable[..., Message]]:
+    """Mark a method as the server of ``queryable``; it returns the reply message.
+
+    Args:
+        queryable: The queryable served.
+        inline: Answer on Zenoh's callback thread when the loop is idle, saving the hop to the
+            loop thread (about a fifth of a query's round trip). Handlers still run one at a
+            time: an inline answer holds the same lock as the loop, and a query that arrives
+            while the loop is busy is queued as usual. Only for quick handlers that neither
+            publish nor query (an inline handler must not call Zenoh other than to reply).
+    """
 
     def mark(fn: Callable[..., Message]) -> Callable[..., Message]:
         fn.__brian_queryable__ = queryable  # type: ignore[attr-defined]
+        fn.__brian_inline__ = inline  # type: ignore[attr-defined]
         return fn
 
     return mark
+
+
+def _inline(fn: Callable[..., Message]) -> Callable[..., Message]:
+    """The framework's own quick queryables (status, echo) are answered inline (see :func:`serve`)."""
+    fn.__brian_inline__ = True  # type: ignore[attr-defined]
+    return fn
 
 
 class ServeError(Exception):
@@ -145,6 +163,9 @@ class Service:
         self._timers: list[_Timer] = []
         self._timer_order = itertools.count()
         self._stop = threading.Event()
+        # Held while anything runs a handler, a timer or a lifecycle hook: the loop thread, or
+        # a Zenoh thread answering an inline query. So handlers run one at a time either way.
+        self._handling = threading.RLock()
         self._started_ns = 0
         self._log_counts: Counter[str] = Counter()
 
@@ -248,21 +269,23 @@ class Service:
             own = {status_queryable(self.name): self._serve_status, echo_queryable(self.name): self._serve_echo}
             own.update({q: getattr(self, attr) for q, attr in self._query_handlers.items()})
             for q, fn in own.items():
-                self._queries[self.bus.serve(q, robot, self._inbox)] = (q, fn, robot)
+                inline = self._answer_inline if getattr(fn, "__brian_inline__", False) else None
+                self._queries[self.bus.serve(q, robot, self._inbox, inline)] = (q, fn, robot)
             for topic in self.outputs:
                 self._publishers[(topic, robot)] = self.bus.publisher(topic, robot)
             if self.watches:
                 self.peers_alive.update({self.peer_key(s, robot): False for s in self.watches})
                 self.bus.watch_liveliness(liveliness_pattern(robot), self._inbox)
-        self._started_ns = time.time_ns()
-        self.state = "active"
-        for robot in self.robots():
-            self.bus.declare_token(liveliness_key(robot, self.name))
-        log.info("%s started on robot(s) %s, config %s", self.name, ", ".join(self.robots()),
-                 json.dumps(self.config.redacted()))
-        # Unlike a handler's, a start-up failure (a store that will not open) is fatal: the
-        # process exits with the error rather than serve without what it needs.
-        self.on_start()
+        with self._handling:  # no inline answer before on_start has run
+            self._started_ns = time.time_ns()
+            self.state = "active"
+            for robot in self.robots():
+                self.bus.declare_token(liveliness_key(robot, self.name))
+            log.info("%s started on robot(s) %s, config %s", self.name, ", ".join(self.robots()),
+                     json.dumps(self.config.redacted()))
+            # Unlike a handler's, a start-up failure (a store that will not open) is fatal: the
+            # process exits with the error rather than serve without what it needs.
+            self.on_start()
 
     def request_stop(self) -> None:
         """Ask the loop to stop (thread- and signal-safe)."""
@@ -274,7 +297,8 @@ class Service:
         if self.state == "stopped":
             return
         self.state = "stopping"
-        self._safe(self.on_stop)
+        with self._handling:
+            self._safe(self.on_stop)
         if self.bus is not None:
             self.bus.close()
         self.state = "stopped"
@@ -299,10 +323,26 @@ class Service:
 
     def run_once(self, timeout: float | None) -> None:
         """Fire due timers, then handle at most one inbox item (waiting up to ``timeout``)."""
-        self._fire_timers()
+        with self._handling:
+            self._fire_timers()
         item = self._inbox.get(timeout)
         if item is not None:
-            self._dispatch(item)
+            with self._handling:
+                self._dispatch(item)
+
+    def _answer_inline(self, item: InboxItem) -> bool:
+        """Answer an inline queryable's query on the calling (Zenoh) thread if nothing else is
+        being handled; False to have it queued instead (the loop is busy, or not running)."""
+        if self.state != "active" or not self._handling.acquire(blocking=False):
+            return False
+        try:
+            if self.state != "active":
+                return False
+            self.counters["queries_inline"] += 1
+            self._on_query(item)
+            return True
+        finally:
+            self._handling.release()
 
     # -- internals -----------------------------------------------------------------------------
     def _next_timeout(self) -> float:
@@ -404,6 +444,7 @@ class Service:
                 "alive" if item.alive else "gone")
         self._safe(lambda: self.on_peer(service, item.alive))
 
+    @_inline
     def _serve_status(self, req: StatusRequest, env: Envelope | None) -> ServiceStatus:
         return ServiceStatus(
             service=self.name,
@@ -420,6 +461,7 @@ class Service:
             notes=self.status_notes(),
         )
 
+    @_inline
     def _serve_echo(self, req: Echo, env: Envelope | None) -> Echo:
         return req
 

@@ -161,7 +161,7 @@ class DeliberationService(Service):
         """Start, stop or inspect this robot's game."""
         return self._brain().request(req.op, req.user_id)
 
-    @serve(topics.DELIB_POLICY_Q)
+    @serve(topics.DELIB_POLICY_Q, inline=True)
     def policy_request(self, req: PolicyRequest, env: Envelope | None) -> PolicyReply:
         """What the robot would do for a person in a state, with its emotion and the values behind it."""
         try:

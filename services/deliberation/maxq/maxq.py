@@ -59,7 +59,7 @@ from services.deliberation.maxq.episode import (
 )
 from services.deliberation.maxq.graph import Primitive, Task, TaskGraph
 from services.deliberation.maxq.schedules import Schedule, ScheduleUnit
-from services.deliberation.maxq.states import StateKey
+from services.deliberation.maxq.states import StateKey, canonical_state
 
 __all__ = [
     "ALGORITHM",
@@ -282,6 +282,21 @@ class MaxQAgent:
         self._epsilon_schedules = {
             name: self._hparams.epsilon_schedule(name, graph.level(name)) for name in graph.tasks
         }
+        # Per task: its children with their termination predicates and abstractions bound, and
+        # whether C~ is plain C there (no pseudo-reward, no choice bonus; a subclass that
+        # overrides _c_inside itself gets the general path everywhere).
+        inside_is_outside = type(self)._c_inside is MaxQAgent._c_inside
+        self._bonus_tasks = bonus_tasks = frozenset(self.choice_bonus_tasks)
+        self._plans: dict[str, tuple[Task, tuple[tuple[str, Any, Any], ...], Any, bool]] = {
+            name: (
+                task,
+                tuple((child, graph.tasks[child].is_terminal if child in graph.tasks else None,
+                       task.child_abstract.get(child, task.abstract)) for child in task.children),
+                task.child_available,
+                inside_is_outside and task.pseudo_reward is None and name not in bonus_tasks,
+            )
+            for name, task in graph.tasks.items()
+        }
 
     # -- properties ----------------------------------------------------------------------------
 
@@ -379,30 +394,74 @@ class MaxQAgent:
 
     def _c_inside(self, task: Task, state: Any, child: str) -> float:
         if task.pseudo_reward is None:
-            return self._c_outside(task, state, child)
-        key = (task.name, task.key(child, state), child)
-        return self._tables.c_inside.get(key, self._hparams.initial_value)
+            value = self._c_outside(task, state, child)
+        else:
+            value = self._tables.c_inside.get((task.name, task.key(child, state), child), self._hparams.initial_value)
+        if task.name in self._bonus_tasks:
+            value += self.choice_bonus(task.name, state, child)
+        return value
+
+    # -- extension point -----------------------------------------------------------------------
+
+    @property
+    def choice_bonus_tasks(self) -> frozenset[str]:
+        """The tasks at which :meth:`choice_bonus` is added to the choice (none here; read once, when
+        the agent is made)."""
+        return frozenset()
+
+    def choice_bonus(self, task: str, state: Any, child: str) -> float:
+        """A term added to ``V + C~`` when ``task`` chooses among its children in ``state``.
+
+        It steers every choice (acting, greedy paths, and the child a completion update
+        bootstraps from) and nothing else: it is never stored, and values reported and learned
+        (``V``, ``C``) do not include it. A subclass overrides this and
+        :attr:`choice_bonus_tasks` (e.g. to add a person's own relief values at the Root).
+        The base class adds nothing.
+
+        Args:
+            task: One of :attr:`choice_bonus_tasks`.
+            state: The observation.
+            child: A child of ``task`` applicable in ``state``.
+        """
+        return 0.0
 
     def _evaluate(self, name: str, state: Any, cache: dict[str, _Evaluation]) -> _Evaluation:
         """EvaluateMaxNode: returns (value, leaf primitive, greedy child) of ``name`` in ``state``."""
         found = cache.get(name)
         if found is not None:
             return found
-        primitive = self._graph.primitives.get(name)
-        if primitive is not None:
-            result = (self._v_primitive(primitive, state), name, name)
+        plan = self._plans.get(name)
+        if plan is None:
+            abstract = self._graph.primitives[name].abstract
+            result = (self._tables.v.get((name, canonical_state(abstract(state))), self._hparams.initial_value),
+                      name, name)
             cache[name] = result
             return result
-        task = self._graph.tasks[name]
-        best: tuple[float, float, str, str] | None = None
-        for child in self._available(task, state):
-            child_value, leaf, _ = self._evaluate(child, state, cache)
-            score = child_value + self._c_inside(task, state, child)
-            if best is None or score > best[0]:
-                best = (score, child_value, leaf, child)
-        assert best is not None  # _available raises when empty
-        _, child_value, leaf, child = best
-        result = (child_value + self._c_outside(task, state, child), leaf, child)
+        # The same as choosing by V + C~ over _available(task, state), written out with the
+        # graph's functions bound in advance: policy queries and training spend their time here.
+        task, entries, allowed, plain = plan
+        table, initial = self._tables.c, self._hparams.initial_value
+        best_score = best_value = 0.0
+        best_leaf = best_child = None
+        for child, sub_terminal, abstract in entries:
+            if sub_terminal is not None and sub_terminal(state):
+                continue
+            if allowed is not None and not allowed(state, child):
+                continue
+            evaluated = cache.get(child)
+            child_value, leaf, _ = evaluated if evaluated is not None else self._evaluate(child, state, cache)
+            if plain:
+                score = child_value + table.get((name, canonical_state(abstract(state)), child), initial)
+            else:
+                score = child_value + self._c_inside(task, state, child)
+            if best_child is None or score > best_score:
+                best_score, best_value, best_leaf, best_child = score, child_value, leaf, child
+        if best_child is None:
+            self._available(task, state)  # raises NoApplicableChildError, naming the task
+        if plain:
+            result = (best_score, best_leaf, best_child)  # C~ is C here: the choice's score is the value
+        else:
+            result = (best_value + self._c_outside(task, state, best_child), best_leaf, best_child)
         cache[name] = result
         return result
 

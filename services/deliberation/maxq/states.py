@@ -46,6 +46,13 @@ def canonical_state(value: Any) -> StateKey:
     kind = type(value)
     if kind in _ATOMS:
         return value
+    if kind is tuple:
+        # The common case, a flat tuple of atoms, is already canonical: return it as it is
+        # (every table lookup goes through here, so this is the learners' hot path).
+        for item in value:
+            if type(item) not in _ATOMS:
+                return tuple(canonical_state(item) for item in value)
+        return value
     if isinstance(value, np.generic):
         return canonical_state(value.item())
     if isinstance(value, (tuple, list)):
