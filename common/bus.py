@@ -116,7 +116,7 @@ class Inbox:
         return self._q.qsize()
 
 
-@dataclass
+@dataclass(slots=True)
 class Request:
     """A query received by a service, decoded, to be answered exactly once."""
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import msgpack
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 from common.messages.fields import PlainValueError
 
 ENVELOPE_FIELDS = ("kind", "v", "src", "seq", "ts_ns", "corr", "data")
+_ENVELOPE_KEYS = frozenset(ENVELOPE_FIELDS)
 MAX_PAYLOAD_BYTES = 8 * 1024 * 1024
 """Payloads larger than this are rejected before decoding (a camera frame is well below it)."""
 MAX_SRC_CHARS = 64
@@ -89,9 +90,9 @@ class DecodeError(ValueError):
         self.detail = detail
 
 
-@dataclass(frozen=True, slots=True)
-class Envelope:
-    """The envelope around a message: who sent it, when, in answer to what."""
+class Envelope(NamedTuple):
+    """The envelope around a message: who sent it, when, in answer to what (immutable; a named
+    tuple because one is built for every message received, and a tuple is the cheapest)."""
 
     kind: str
     v: int
@@ -116,8 +117,9 @@ def encode(msg: Message, *, src: str, seq: int, corr: str | None = None, ts_ns: 
             "seq": seq,
             "ts_ns": now_ns() if ts_ns is None else ts_ns,
             "corr": corr,
-            # mode="python" keeps bytes as bytes (mode="json" fails on binary payloads).
-            "data": msg.model_dump(mode="python"),
+            # model_dump(mode="python") without its wrapper: keeps bytes as bytes (mode="json"
+            # fails on binary payloads).
+            "data": msg.__pydantic_serializer__.to_python(msg),
         },
         use_bin_type=True,
     )
@@ -132,9 +134,9 @@ def _unpack(raw: bytes) -> dict[str, Any]:
         raise DecodeError("malformed", f"trailing bytes after the envelope ({exc})") from None
     except (ValueError, msgpack.UnpackException, TypeError) as exc:
         raise DecodeError("malformed", f"not msgpack ({type(exc).__name__}: {exc})") from None
-    if not isinstance(obj, dict):
+    if type(obj) is not dict:
         raise DecodeError("not_envelope", f"expected a map, got {type(obj).__name__}")
-    if len(obj) < len(ENVELOPE_FIELDS) or not all(f in obj for f in ENVELOPE_FIELDS):
+    if not obj.keys() >= _ENVELOPE_KEYS:
         raise DecodeError("not_envelope", f"missing envelope fields {[f for f in ENVELOPE_FIELDS if f not in obj]}")
     return obj
 
@@ -186,7 +188,7 @@ def decode(raw: bytes, expect: type[Message] | None = None) -> tuple[Envelope, M
             raise DecodeError("unsupported_version", f"{env.kind!r} v{env.v} (supported: {known})")
         raise DecodeError("unknown_kind", f"no message kind {env.kind!r}")
     try:
-        msg = model.model_validate(data)
+        msg = model.__pydantic_validator__.validate_python(data)  # model_validate, minus a wrapper
     except ValidationError as exc:
         raise DecodeError("invalid", f"{env.kind} v{env.v}: {describe_validation_error(exc, data)}") from None
     return env, msg
