@@ -11,7 +11,13 @@ Everything runs offline in one process, no bus: for each bundled person profile 
   encourages after a mismatch when it reads the person as stressed (else tells them to flip
   the cards back), answers help questions and re-engages an idle person, each act taking
   3 s; what it does eases the person's stress by their hidden preferences, so the loop is
-  closed through the robot's reading of the person;
+  closed through the robot's reading of the person. It judges the state for a round's
+  reaction when deliberation does, by deliberation's own rule
+  (:func:`~services.deliberation.user_state.reaction_delay_s`,
+  :class:`~services.deliberation.user_state.HeldReaction`, the defaults of
+  ``outcome_settle_s`` / ``outcome_settle_on_high``): held until a sample after the outcome
+  reads high or the settle time has passed, at once if the person acts first or the sensor is
+  lost, dropped if the person's act ends the game;
 - every 2 Hz grid point is scored against the hidden truth (:meth:`SimulatedPerson.true_state`).
 
 Figures (all from the moment the baseline is ready until the last pair is removed):
@@ -32,16 +38,23 @@ Figures (all from the moment the baseline is ready until the last pair is remove
   This is the state deliberation holds: it re-fuses on every heart-rate sample and at every
   round outcome. ``confusion`` counts grid points by (true, fused) state; ``error_causes``
   splits the wrong ones by :data:`CAUSES`. ``at_decision_accuracy`` scores only the moments
-  the stand-in robot decides (round outcomes, requests, idle time-outs) and
-  ``at_outcome_accuracy`` only the round outcomes.
+  the stand-in robot decides (its reactions to rounds, requests, idle time-outs), on the state
+  it decided on; ``at_reaction_accuracy`` only its reactions to rounds (when it chose them),
+  with ``reaction_latency_s_*`` from the outcome to that choice and ``reaction_how`` what
+  ended the wait; ``at_outcome_accuracy`` is the state fused at the outcome instant (what the
+  robot reacting at once decides on) and ``after_outcome_accuracy`` 2 s after it.
 
 Pipeline variants compared: the paper's literal rule, the project default (the paper plus the
-artefact filter), smoothing and debounce options, and two ceilings that no sensor can reach:
+artefact filter), the default with a robot reacting at the outcome instant
+(``default_react_at_once``, deliberation before the settle), smoothing, debounce and lag
+compensation options, and two ceilings that no sensor can reach:
 a perfect sensor (the noise-free heart rate, still with drift, wander and respiratory
 arrhythmia) and an instant, noise-free sensor (only the rise that stress and excitement
 cause, with no lag). Two more rows run the default pipeline on other simulated people (a
 sensitivity of the person model, not a setting): people who feel aroused from the paper's
-5 bpm rise, and people whose heart follows arousal three times more slowly. The last line
+5 bpm rise, and people whose heart follows arousal three times more slowly. The rows
+``settle_<s>`` (and ``settle_<s>_wait``, without ending the wait on a high sample) sweep the
+settle time on the default pipeline; they appear in the decisions table only. The last line
 printed is one JSON object with every figure.
 """
 
@@ -64,7 +77,8 @@ from common.game import Board
 from common.sim import QUESTION_INTENTS, PersonProfile, RobotAct, SimulatedPerson, available_profiles, load_profile
 from services.deliberation.clarification import Request
 from services.deliberation.policy import RulePolicy, Situation
-from services.deliberation.user_state import UserStateRule, fuse
+from services.deliberation.config import DeliberationSettings
+from services.deliberation.user_state import HeldReaction, UserStateRule, fuse, reaction_delay_s
 from services.physio.pipeline_config import PipelineConfig
 from services.physio.timeline import PhysioCore, SampleEntry
 
@@ -103,14 +117,36 @@ class Variant:
     sensor: Sensor = "clip"
     note: str = ""
     person: tuple[tuple[str, float], ...] = ()
+    settle_s: float | None = None
+    settle_on_high: bool | None = None
+
+
+SETTLE_S = DeliberationSettings().outcome_settle_s
+"""Deliberation's default ``outcome_settle_s``: the stand-in robot holds a round's reaction this
+long, by deliberation's own rule (:func:`reaction_delay_s`, :class:`HeldReaction`)."""
+SETTLE_ON_HIGH = DeliberationSettings().outcome_settle_on_high
+"""Deliberation's default ``outcome_settle_on_high``."""
+
+SETTLE_SWEEP = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+"""Settle times tried on the default pipeline (rows ``settle_<s>``)."""
 
 
 VARIANTS = (
     Variant("paper", PipelineConfig(max_jump_bpm_per_s=None), note="literal: 10-reading baseline, > +5 bpm, no filter"),
     Variant("default", PipelineConfig(), note="paper + artefact filter (the project default)"),
+    Variant("default_react_at_once", PipelineConfig(), settle_s=0.0,
+            note="default, the robot choosing its reaction to a round at the outcome instant (before)"),
     Variant("smooth4", PipelineConfig(smoothing_samples=4), note="default + 2 s moving mean"),
     Variant("debounce2", PipelineConfig(arousal_on_samples=2), note="default + high after 2 samples in a row"),
     Variant("debounce3", PipelineConfig(arousal_on_samples=3), note="default + high after 3 samples in a row"),
+    Variant("lagcomp_2s_w4", PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=4),
+            note="default + lag compensation: delta + 2 s x slope over 4 samples (2 s)"),
+    Variant("lagcomp_2s_w8", PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=8),
+            note="default + lag compensation: delta + 2 s x slope over 8 samples (4 s, one breath)"),
+    Variant("lagcomp_1s_w8", PipelineConfig(lag_compensation_s=1.0, lag_slope_samples=8),
+            note="default + half lag compensation: delta + 1 s x slope over 8 samples"),
+    Variant("lagcomp_2s_w8_perfect", PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=8), "perfect",
+            note="lag compensation on the noise-free heart rate (what it could give without sensor noise)"),
     Variant("ceiling_perfect", PipelineConfig(), "perfect", note="default on the noise-free heart rate (a ceiling)"),
     Variant("ceiling_instant", PipelineConfig(), "instant", note="default on lag- and noise-free arousal rise (a ceiling)"),
     Variant("ceiling_instant_6bpm", PipelineConfig(arousal_threshold_bpm=6.0), "instant",
@@ -122,6 +158,13 @@ VARIANTS = (
     Variant("person_slow_heart", PipelineConfig(), person=(("hr_response_tau_s", 6.0),),
             note="people whose heart follows arousal with tau 6 s (vision_physio.md s6) instead of 2 s"),
 )
+
+SWEEP_VARIANTS = tuple(Variant(f"settle_{x:g}{'' if on_high else '_wait'}", PipelineConfig(), settle_s=x,
+                              settle_on_high=on_high,
+                              note=f"default pipeline, round reactions held {x:g} s"
+                                   + (" or until a sample reads high" if on_high else ""))
+                       for on_high in (True, False) for x in SETTLE_SWEEP if x > 0 or on_high)
+"""The settle sweep: reported in the decisions table only."""
 
 CAUSES = ("threshold", "lag", "physiology", "sensor")
 """Why a grid point's arousal was judged wrongly, checked in this order (:func:`_cause`):
@@ -155,6 +198,9 @@ class Game:
     points: list[Point] = field(default_factory=list)
     outcomes: list[tuple[str, str]] = field(default_factory=list)
     decisions: list[tuple[str, str]] = field(default_factory=list)
+    reactions: list[tuple[str, str]] = field(default_factory=list)
+    reaction_latency_s: list[float] = field(default_factory=list)
+    reaction_how: Counter[str] = field(default_factory=Counter)
     outcome_times: list[float] = field(default_factory=list)
     duration_s: float = 0.0
     rounds: int = 0
@@ -181,10 +227,13 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
     Args:
         profile: The simulated person (with ``variant.person`` applied to it).
         seed: Seeds the deal, the person and its sensor.
-        variant: Pipeline settings, sensor and person changes.
+        variant: Pipeline settings, sensor, person changes and the robot's settle time.
         rule: The user-state fusion table (default: deliberation's).
     """
     rule = rule or UserStateRule()
+    settle_s = SETTLE_S if variant.settle_s is None else variant.settle_s
+    held = HeldReaction(SETTLE_ON_HIGH if variant.settle_on_high is None else variant.settle_on_high)
+    held_matched = False
     if variant.person:
         profile = profile.with_changes(**dict(variant.person))
     rng = random.Random(seed)
@@ -218,9 +267,26 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         if choice is not None:
             robot_do(t + (ANSWER_DELAY_S if situation.trigger == "request" else 0.0), choice.behaviour)
 
+    def react(t: float, how: str) -> None:
+        # Deliberation's held round reaction, judged now (brain._take_held / _settled).
+        trigger = held.take()
+        if trigger is None:
+            return
+        state = fuse("unknown" if lost else arousal, held_matched, rule)
+        game.reactions.append((person.true_state(t), state))
+        game.reaction_latency_s.append(t - held.since_s)
+        game.reaction_how[how] += 1
+        decide(t, Situation(trigger, 2, held_matched, state, pairs_found=board.pairs_removed))
+
     def person_acts(t: float) -> None:
-        nonlocal last_person_act, idle_repeats, n_rounds
+        nonlocal last_person_act, idle_repeats, n_rounds, held_matched
         for act in person.step(t):
+            if held.held:  # the person acted first: react to the round before handling the act
+                if board.is_over:  # ... unless that ended the game: the closing line answers it
+                    held.drop()
+                    game.reaction_how["dropped_game_over"] += 1
+                else:
+                    react(act.t, "person_acted")
             last_person_act, idle_repeats = act.t, 0
             if act.kind == "say" and act.utterance is not None:
                 intent = act.utterance.intent
@@ -233,7 +299,13 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
             game.outcomes.append((person.true_state(t), state))
             game.outcome_times.append(t)
             trigger = "round_matched" if matched else "round_mismatched"
-            decide(t, Situation(trigger, 2, matched, state, pairs_found=board.pairs_removed))
+            if held.hold(trigger, t, reaction_delay_s(settle_s, have_heart_rate=not lost)):
+                held_matched = matched
+            else:
+                game.reactions.append((person.true_state(t), state))
+                game.reaction_latency_s.append(0.0)
+                game.reaction_how["at_once"] += 1
+                decide(t, Situation(trigger, 2, matched, state, pairs_found=board.pairs_removed))
 
     core.start_game(0)
     robot_do(0.0, "greet", GREET_DURATION_S)
@@ -243,7 +315,8 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         t_robot = robot[0][0] if robot else math.inf
         t_person = due if due is not None else math.inf
         t_idle = last_person_act + IDLE_TIMEOUT_S * (idle_repeats + 1)
-        t = min(next_grid, t_robot, t_person, t_idle)
+        t_held = held.due_s if held.held else math.inf
+        t = min(next_grid, t_robot, t_person, t_idle, t_held)
         if t == t_robot:
             _, act, duration = robot.pop(0)
             person.hear(act, t, duration)
@@ -252,6 +325,8 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         elif t == t_idle:
             decide(t, Situation("idle", 0, False, fused_now(), idle_repeats=idle_repeats))
             idle_repeats += 1
+        elif t == t_held and t < next_grid:
+            react(t, "settled")
         else:
             # A grid point: the sensor is read and physio publishes one sample.
             g = next_grid
@@ -266,8 +341,12 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                     arousal = e.arousal
                 elif e.state in ("lost", "recovered"):
                     lost = e.state == "lost"
+                    if lost:
+                        react(g, "sensor_lost")
                 else:
                     baseline = e.baseline_bpm
+            if g > held.since_s and held.responded("unknown" if lost else arousal):
+                react(g, "heart_responded")
             if baseline is not None:
                 truth = person.true_state(g)
                 level = "unknown" if lost else arousal
@@ -346,6 +425,9 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
     perf_only: list[tuple[str, str]] = []
     outcomes: list[tuple[str, str]] = []
     decisions: list[tuple[str, str]] = []
+    reactions: list[tuple[str, str]] = []
+    latencies: list[float] = []
+    how: Counter[str] = Counter()
     causes: dict[str, Counter[str]] = {s: Counter() for s in STATES}
     after_outcome: list[tuple[str, str]] = []
     already = 0
@@ -353,6 +435,9 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
     for g in games:
         outcomes += g.outcomes
         decisions += g.decisions
+        reactions += g.reactions
+        latencies += g.reaction_latency_s
+        how += g.reaction_how
         after_outcome += _after_outcomes(g, rule)
         start = len(cont)
         prev_high = False
@@ -420,9 +505,18 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
         "error_causes": {t: {c: (causes[t][c] / by_truth[t] if by_truth[t] else None) for c in CAUSES}
                          for t in STATES},
         "at_decision_accuracy": _recall(decisions),
+        "beats_paper_at_decisions": {s: (v is not None and v > PAPER[s]) for s, v in _recall(decisions).items()},
         "at_decision_overall": (sum(t == p for t, p in decisions) / len(decisions)) if decisions else math.nan,
         "performance_only_accuracy": _recall(perf_only),
         "at_outcome_accuracy": _recall(outcomes),
+        "at_reaction_accuracy": _recall(reactions),
+        "at_reaction_precision": _precision(reactions),
+        "at_reaction_overall": (sum(t == p for t, p in reactions) / len(reactions)) if reactions else math.nan,
+        "reactions": len(reactions),
+        "reaction_latency_s_p50": statistics.median(latencies) if latencies else math.nan,
+        "reaction_latency_s_p90": percentile(latencies, 90) if latencies else math.nan,
+        "reaction_latency_s_mean": statistics.fmean(latencies) if latencies else math.nan,
+        "reaction_how": {k: how[k] / sum(how.values()) for k in sorted(how)},
         "after_outcome_accuracy": _recall(after_outcome),
         "truth_share": {s: sum(t == s for t, _ in cont) / len(cont) for s in STATES},
     }
@@ -441,10 +535,11 @@ def _num(v: float) -> str:
 
 def report(results: dict[str, dict[str, Any]]) -> None:
     """Print the tables."""
+    grid = {k: v for k, v in results.items() if not k.startswith("settle_")}
     print("\nArousal detection (2 Hz grid points after the baseline; truth high = stressed or excited)")
     print(f"{'variant':20} {'acc %':>6} {'delay p50 s':>11} {'p90 s':>6} {'hit %':>6} {'high at onset %':>15} "
           f"{'stress p50':>10} {'excite p50':>10} {'false high/min':>14}")
-    for name, r in results.items():
+    for name, r in grid.items():
         print(f"{name:20} {_pct(r['arousal_accuracy']):>6} {_num(r['detection_delay_s_p50']):>11} "
               f"{_num(r['detection_delay_s_p90']):>6} {_pct(r['hit_rate']):>6} "
               f"{_pct(r['spells_already_high_at_onset']):>15} {_num(r['stressed_delay_s_p50']):>10} "
@@ -453,7 +548,7 @@ def report(results: dict[str, dict[str, Any]]) -> None:
     head = " ".join(f"{s:>9}" for s in STATES)
     print(f"{'variant':20} {head} {'overall':>8}  beats paper (every state)")
     print(f"{'paper (2012)':20} " + " ".join(f"{100 * PAPER[s]:9.1f}" for s in STATES) + f" {'':>8}")
-    for name, r in results.items():
+    for name, r in grid.items():
         acc = r["user_state_accuracy"]
         beats = r["beats_paper"]
         print(f"{name:20} " + " ".join(f"{_pct(acc[s]):>9}" for s in STATES)
@@ -479,6 +574,21 @@ def report(results: dict[str, dict[str, Any]]) -> None:
         print(f"  {label:24} " + " ".join(f"{s} {_pct(d[key][s]).strip()}" for s in STATES))
     print("  share of time in each true state: "
           + ", ".join(f"{s} {100 * v:.1f}%" for s, v in d["truth_share"].items()))
+    print(f"\nAt the robot's decisions (recall %): every decision, and its reactions to rounds; the reaction "
+          f"held by deliberation's outcome_settle_s (default {SETTLE_S:g} s) or chosen at once")
+    print(f"{'variant':22} {'all decisions':>36}   {'round reactions':>36} {'latency p50/p90/mean s':>23}  how")
+    head = " ".join(f"{s[:8]:>8}" for s in STATES)
+    print(f"{'':22} {head}   {head}")
+    print(f"{'paper (2012)':22} " + " ".join(f"{100 * PAPER[s]:8.1f}" for s in STATES))
+    for name, r in results.items():
+        if not (name.startswith("settle_") or name.startswith("default") or name.startswith("lagcomp")):
+            continue
+        dec, rea = r["at_decision_accuracy"], r["at_reaction_accuracy"]
+        print(f"{name:22} " + " ".join(f"{_pct(dec[s]):>8}" for s in STATES) + "   "
+              + " ".join(f"{_pct(rea[s]):>8}" for s in STATES)
+              + f" {_num(r['reaction_latency_s_p50']):>7}/{_num(r['reaction_latency_s_p90'])}/"
+              f"{_num(r['reaction_latency_s_mean'])}  "
+              + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["reaction_how"].items()))
 
 
 def run(games_per_profile: int, profiles: list[str], variants: tuple[Variant, ...] = VARIANTS,
@@ -523,7 +633,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     n = 5 if args.quick else args.games
     profiles = [p for p in args.profiles.split(",") if p]
-    results = run(n, profiles, progress=lambda m: print(m, file=sys.stderr, flush=True),
+    results = run(n, profiles, variants=VARIANTS + SWEEP_VARIANTS, progress=lambda m: print(m, file=sys.stderr, flush=True),
                   seed_offset=args.seed_offset)
     report(results)
     d = results["default"]
@@ -539,8 +649,15 @@ def main(argv: list[str] | None = None) -> int:
         "false_high_per_min": d["false_high_per_min"],
         "user_state_accuracy": d["user_state_accuracy"],
         "user_state_ci95": d["user_state_ci95"],
+        "outcome_settle_s": SETTLE_S,
+        "at_decision_accuracy": d["at_decision_accuracy"],
+        "at_reaction_accuracy": d["at_reaction_accuracy"],
+        "at_decision_accuracy_react_at_once": results["default_react_at_once"]["at_decision_accuracy"],
+        "at_reaction_accuracy_react_at_once": results["default_react_at_once"]["at_reaction_accuracy"],
+        "reaction_latency_s_p50": d["reaction_latency_s_p50"],
         "paper_user_state_accuracy": PAPER,
         "beats_paper": d["beats_paper"],
+        "beats_paper_at_decisions": d["beats_paper_at_decisions"],
         "variants": results,
     }
     print(json.dumps(_clean(summary)))

@@ -5,6 +5,14 @@ a round count as one, unless the second does not follow within ``second_card_wai
 turned back, a pair taken away, a request, or a long silence. The policy answers each; a
 behaviour then runs until actuation reports it ended (temporal abstraction), and whatever the
 policy learned from the step is committed to the store before the robot acts on it.
+
+The user state a round's reaction is chosen on is judged once the heart has had time to respond
+to the outcome: the reaction is held for ``outcome_settle_s`` while a heart rate is coming in
+(:func:`~services.deliberation.user_state.reaction_delay_s`), or until a heart-rate sample reads
+high (``outcome_settle_on_high``: the heart has responded), and chosen at once if the person
+acts first (before their act is handled, on the board as the round left it), if the sensor is
+lost meanwhile, or if there is no heart rate at all. A game that ends meanwhile drops it, as
+it drops a situation queued behind a behaviour: the closing line answers the last pair.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ from services.deliberation.clarification import Clarifier, Request
 from services.deliberation.game_view import GameView
 from services.deliberation.policy import Choice, Situation
 from services.deliberation.session import GameSession
-from services.deliberation.user_state import fuse
+from services.deliberation.user_state import HeldReaction, fuse, reaction_delay_s
 from services.deliberation.vocabulary import compose
 
 if TYPE_CHECKING:
@@ -54,6 +62,8 @@ class RobotBrain:
         self._idle_timer: Any = None
         self._watchdog: Any = None
         self._second_card: Any = None
+        self._settle_timer: Any = None
+        self._held = HeldReaction(self.settings.outcome_settle_on_high)
         self._closing_said = False
 
     # -- state ---------------------------------------------------------------------------------
@@ -129,7 +139,8 @@ class RobotBrain:
         g = self.game
         if g is None:
             return
-        self._cancel(("_idle_timer", "_second_card", "_watchdog"))
+        self._cancel(("_idle_timer", "_second_card", "_watchdog", "_settle_timer"))
+        self._held.drop()
         updates = self.host.policy_end(self.robot, completed)
         self.host.commit(g.user_id, updates, {"games": 1, "games_completed": int(completed)}, None)
         self.host.store.clear_game(self.robot)
@@ -144,6 +155,7 @@ class RobotBrain:
         g = self.game
         if g is None:
             return
+        held = self._take_held()  # the person acted first: react to the round on the board it left
         outcome = g.view.apply(ev)
         self._person_acted()
         self._cancel(("_second_card",))
@@ -154,9 +166,16 @@ class RobotBrain:
             g.end_reason = "all pairs found"
             self._perform(Choice("close"), trigger="game_over")
             return
+        if held is not None:
+            self._submit(held)
         if outcome is not None:
             self._update_user_state()
-            self._situation(f"round_{outcome}", human_act="flip")
+            trigger = f"round_{outcome}"
+            delay = reaction_delay_s(self.settings.outcome_settle_s, self._have_hr())
+            if self._held.hold(trigger, self.host.clock.world_s(), delay):
+                self._settle_timer = self.host.call_later(self.host.clock.wall_delay(delay), self._settled)
+            else:
+                self._situation(trigger, human_act="flip")
         elif ev.event == "card_flipped_up" and len(g.view.face_up) == 1:
             self._second_card = self.host.call_later(
                 self.host.clock.wall_delay(self.settings.second_card_wait_s), self._one_up)
@@ -173,6 +192,8 @@ class RobotBrain:
         if g.view.is_over:
             g.phase, g.pending = "closing", None
             g.end_reason = "all pairs found"
+            self._cancel(("_settle_timer",))
+            self._held.drop()
             if g.busy is None:
                 self._perform(Choice("close"), trigger="game_over")
 
@@ -186,6 +207,9 @@ class RobotBrain:
         g = self.game
         if g is None or g.phase != "playing":
             return
+        held = self._take_held()
+        if held is not None:
+            self._submit(held)
         self._person_acted()
         outcome = g.clarifier.on_utterance(utt)
         if outcome.kind == "act" and outcome.request is not None:
@@ -205,14 +229,15 @@ class RobotBrain:
         self.arousal = hr.arousal if hr.valid else "unknown"
         g = self.game
         if g is not None and g.phase == "playing":
-            have_hr = self.host.peers_alive.get(self.host.peer_key("physio", self.robot), False) and not self.sensor_lost
-            if fuse(self.arousal if have_hr else "unknown", g.view.last_round_matched, self.settings.user_state) != g.user_state:
-                self._update_user_state()
+            self._refresh_user_state()
+            if self._held.responded(self.arousal if self._have_hr() else "unknown"):
+                self._settled()  # the heart has responded to the round: no need to wait longer
 
     def sensor_state(self, msg: SensorState) -> None:
         """Follow the heart-rate sensor's health."""
         if msg.state == "lost":
             self.sensor_lost = True
+            self._settled()  # waiting no longer helps: react now, on performance alone
         elif msg.state in ("recovered", "baseline_ready"):
             self.sensor_lost = False
 
@@ -271,10 +296,36 @@ class RobotBrain:
             g.clarifier.reset()
         self._arm_idle()
 
+    def _have_hr(self) -> bool:
+        return self.host.peers_alive.get(self.host.peer_key("physio", self.robot), False) and not self.sensor_lost
+
+    def _refresh_user_state(self) -> None:
+        g = self.game
+        assert g is not None
+        if fuse(self.arousal if self._have_hr() else "unknown", g.view.last_round_matched,
+                self.settings.user_state) != g.user_state:
+            self._update_user_state()
+
+    def _take_held(self) -> Situation | None:
+        """The held round reaction as a situation, judged now (None if nothing is held)."""
+        self._cancel(("_settle_timer",))
+        trigger = self._held.take()
+        g = self.game
+        if trigger is None or g is None or g.phase != "playing":
+            return None
+        self._refresh_user_state()
+        return self._make_situation(trigger, human_act="flip")
+
+    def _settled(self) -> None:
+        """The heart has had time to respond to the round (or its reading is gone): react."""
+        s = self._take_held()  # cancels the timer too, when called before it fires
+        if s is not None:
+            self._submit(s)
+
     def _update_user_state(self) -> str:
         g = self.game
         assert g is not None
-        have_hr = self.host.peers_alive.get(self.host.peer_key("physio", self.robot), False) and not self.sensor_lost
+        have_hr = self._have_hr()
         arousal = self.arousal if have_hr else "unknown"
         g.user_state = fuse(arousal, g.view.last_round_matched, self.settings.user_state)
         self.host.publish(topics.DELIB_USER_STATE, UserState(
@@ -302,11 +353,19 @@ class RobotBrain:
         return True
 
     def _situation(self, trigger: str, request: Request | None = None, human_act: str = "none") -> None:
+        self._submit(self._make_situation(trigger, request, human_act))
+
+    def _make_situation(self, trigger: str, request: Request | None = None, human_act: str = "none") -> Situation:
         g = self.game
         assert g is not None
-        s = Situation(trigger, len(g.view.face_up), g.view.face_up_match, g.user_state, request,
-                      g.idle_repeats, g.view.pairs_found, human_act=human_act,
-                      answer_known=self._answer_known(request), robot=self.robot)
+        return Situation(trigger, len(g.view.face_up), g.view.face_up_match, g.user_state, request,
+                         g.idle_repeats, g.view.pairs_found, human_act=human_act,
+                         answer_known=self._answer_known(request), robot=self.robot)
+
+    def _submit(self, s: Situation) -> None:
+        """Decide on ``s`` now, or keep it for when the current behaviour ends."""
+        g = self.game
+        assert g is not None
         if g.busy is not None:
             g.queue(s)
             return

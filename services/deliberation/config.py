@@ -9,7 +9,7 @@ from pathlib import Path
 from common.config import Section, ServiceConfig
 from services.deliberation.clarification import ClarificationSettings
 from services.deliberation.learned import LearnedPolicySettings
-from services.deliberation.user_state import UserStateRule
+from services.deliberation.user_state import OUTCOME_SETTLE_S, UserStateRule
 
 
 class DeliberationSettings(Section):
@@ -26,6 +26,15 @@ class DeliberationSettings(Section):
             re-engages them.
         action_watchdog_s: World seconds after which a behaviour that actuation never reported
             finished is given up on (actuation may have died).
+        outcome_settle_s: World seconds the reaction to a round waits, while a heart rate is
+            coming in, so that the user state it is chosen on includes the heart's response
+            to the outcome (it follows arousal with a time constant of about 2 s). The
+            reaction is chosen at once if the person acts first, and without waiting when
+            there is no heart rate (performance alone does not change by waiting); 0 reacts
+            at once always (:func:`services.deliberation.user_state.reaction_delay_s`).
+        outcome_settle_on_high: End that wait at the first heart-rate sample after the outcome
+            that reads high arousal (the heart has responded); False waits the whole
+            ``outcome_settle_s`` whatever the samples say.
         user_state: The user-state fusion table.
         clarification: Clarification dialogue thresholds.
         learned: The learned policy's settings.
@@ -37,6 +46,8 @@ class DeliberationSettings(Section):
     second_card_wait_s: float = Field(default=5.0, gt=0.0)
     idle_timeout_s: float = Field(default=25.0, gt=0.0)
     action_watchdog_s: float = Field(default=30.0, gt=0.0)
+    outcome_settle_s: float = Field(default=OUTCOME_SETTLE_S, ge=0.0, le=10.0)
+    outcome_settle_on_high: bool = True
     user_state: UserStateRule = Field(default_factory=UserStateRule)
     clarification: ClarificationSettings = Field(default_factory=ClarificationSettings)
     learned: LearnedPolicySettings = Field(default_factory=LearnedPolicySettings)

@@ -40,3 +40,70 @@ def fuse(arousal: str, last_round_matched: bool | None, rule: UserStateRule) -> 
     if high:
         return rule.high_matched if matched else rule.high_unmatched
     return rule.low_matched if matched else rule.low_unmatched
+
+
+# -- when the state is judged for a round's reaction ---------------------------------------------
+
+OUTCOME_SETTLE_S = 2.0
+"""Default of ``deliberation.outcome_settle_s``: how long (world seconds) the reaction to a round
+waits for the heart to respond to the outcome. Measured in ``docs/physio.md`` ("When the state
+is judged"): the heart follows arousal with a 2 s time constant, so at the outcome instant the
+fused state is mostly the previous round's arousal (excited right 42-49 %, stressed 35-40 %)."""
+
+
+def reaction_delay_s(settle_s: float, have_heart_rate: bool) -> float:
+    """World seconds to hold a round's reaction before judging the user state for it.
+
+    ``settle_s`` while a heart rate is coming in; 0 without one (sensor lost, physio gone): the
+    state then rests on performance alone, which waiting cannot improve, so the robot reacts
+    at once as it always did.
+    """
+    return settle_s if have_heart_rate and settle_s > 0.0 else 0.0
+
+
+class HeldReaction:
+    """A round's reaction waiting for the heart to respond (at most one at a time).
+
+    :meth:`hold` keeps the trigger with the world time it is due; whoever runs the clock (the
+    brain's timer, the benchmark's event loop) calls :meth:`take` when it is due, when a
+    heart-rate sample after the outcome shows the response (:meth:`responded`: it reads high,
+    if ``on_high``), when the person acts before then (the reaction is then chosen at once, on the state known at that
+    moment and the board as the outcome left it, before the new act is handled: no
+    interaction is lost or reordered), or when the heart rate is lost. :meth:`drop` forgets
+    it (the game ended).
+    """
+
+    def __init__(self, on_high: bool = True) -> None:
+        """Args:
+        on_high: React at the first sample after the outcome that reads high arousal, rather
+            than always waiting the whole settle time (``deliberation.outcome_settle_on_high``).
+        """
+        self.on_high = on_high
+        self.trigger: str | None = None
+        self.due_s: float = 0.0
+        self.since_s: float = 0.0
+
+    @property
+    def held(self) -> bool:
+        """Whether a reaction is waiting."""
+        return self.trigger is not None
+
+    def hold(self, trigger: str, now_s: float, delay_s: float) -> bool:
+        """Hold ``trigger`` until ``now_s + delay_s``; False (nothing held) when ``delay_s`` is 0."""
+        if delay_s <= 0.0:
+            return False
+        self.trigger, self.since_s, self.due_s = trigger, now_s, now_s + delay_s
+        return True
+
+    def responded(self, arousal: str) -> bool:
+        """Whether a sample taken after the outcome, with this ``arousal``, ends the wait."""
+        return self.held and self.on_high and arousal == "high"
+
+    def take(self) -> str | None:
+        """The held trigger, now to be reacted to (None if nothing was held)."""
+        trigger, self.trigger = self.trigger, None
+        return trigger
+
+    def drop(self) -> None:
+        """Forget the held reaction."""
+        self.trigger = None

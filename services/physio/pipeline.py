@@ -41,6 +41,12 @@ the source's rate, and a rejected reading cannot leak into a slot mean. A sample
 With ``smoothing_samples > 1`` a valid sample's value is the mean of the last valid values
 (the window restarts after an invalid sample).
 
+**Lag compensation** (off by default). With ``lag_compensation_s`` = tau the rule judges
+``delta + tau * slope`` instead of ``delta``, ``slope`` being the least-squares slope (bpm/s) of
+the last ``lag_slope_samples`` valid sample values (the window restarts after an invalid
+sample); for a first-order lag with time constant tau that is the rise it is heading for. The
+published ``delta_bpm`` is always the plain ``value - baseline``.
+
 **Baseline and arousal.** :meth:`~HeartRatePipeline.start_game` starts a new baseline: the
 mean of the first ``baseline_samples`` valid samples on grid points after the call. Those
 samples and every sample before the baseline is ready carry arousal ``"unknown"``; every later
@@ -232,6 +238,7 @@ class HeartRatePipeline:
         self._artefact_run: list[tuple[int, float]] = []
 
         self._window: deque[float] = deque(maxlen=cfg.smoothing_samples)
+        self._slope_window: deque[float] = deque(maxlen=cfg.lag_slope_samples)
         self._baseline_values: list[float] | None = None
         self._baseline_bpm: float | None = None
         self._lost = False
@@ -443,8 +450,10 @@ class HeartRatePipeline:
         if reason is None:
             self._window.append(held)
             value = fmean(self._window)
+            self._slope_window.append(value)
         else:
             self._window.clear()
+            self._slope_window.clear()
         reason_text = None if reason is None else reason.value
         out.append(HeartRateSample(g_ns, value, reason is None, reason_text))
         out.extend(self._arousal(g_ns, value))
@@ -477,7 +486,20 @@ class HeartRatePipeline:
         if self._baseline_bpm is None:
             return [Arousal(g_ns, "unknown", None)]
         delta = value - self._baseline_bpm
-        return [Arousal(g_ns, "high" if self._debounced(self._is_high(delta)) else "low", delta)]
+        judged = delta + self._lag_term()
+        return [Arousal(g_ns, "high" if self._debounced(self._is_high(judged)) else "low", delta)]
+
+    def _lag_term(self) -> float:
+        """``tau * slope`` over the slope window (0 when compensation is off or the window is short)."""
+        tau = self._config.lag_compensation_s
+        n = len(self._slope_window)
+        if tau is None or n < 2:
+            return 0.0
+        mid = (n - 1) / 2.0
+        mean = fmean(self._slope_window)
+        num = sum((i - mid) * (v - mean) for i, v in enumerate(self._slope_window))
+        den = sum((i - mid) ** 2 for i in range(n))
+        return tau * num / den * (1e9 / self._period_ns)
 
     def _debounced(self, high: bool) -> bool:
         if high == self._high:

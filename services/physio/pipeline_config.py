@@ -47,6 +47,13 @@ class PipelineConfig(BaseModel):
             the first such sample.
         arousal_off_samples: Debounce: high arousal turns low again only after this many
             consecutive valid samples fail the rule. 1 (the paper) switches on the first.
+        lag_compensation_s: Off (None, the default) or the heart's response time constant tau in
+            seconds: arousal is then judged on ``delta + tau * slope``, the slope (bpm/s) being
+            the least-squares slope of the last ``lag_slope_samples`` valid samples, which
+            estimates the rise a first-order lag is heading for. The published ``delta_bpm``
+            stays the plain difference. Measured in ``docs/physio.md``: it did not help.
+        lag_slope_samples: Window of that slope, in consecutive valid samples (restarts after an
+            invalid one; no compensation until it holds 2).
         sensor_lost_after_s: With no accepted reading for at least this long, the sensor is
             reported lost (checked on the output grid).
     """
@@ -65,6 +72,8 @@ class PipelineConfig(BaseModel):
     smoothing_samples: int = Field(default=1, ge=1)
     arousal_on_samples: int = Field(default=1, ge=1)
     arousal_off_samples: int = Field(default=1, ge=1)
+    lag_compensation_s: float | None = Field(default=None, gt=0.0, le=60.0)
+    lag_slope_samples: int = Field(default=8, ge=2, le=120)
     sensor_lost_after_s: float = Field(default=5.0, gt=0.0)
 
     @model_validator(mode="after")

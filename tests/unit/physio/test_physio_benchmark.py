@@ -63,3 +63,19 @@ def test_every_wrong_grid_point_of_a_game_has_a_cause() -> None:
     wrong = [p for p in g.points if (p.arousal == "high") != (p.truth in ("excited", "stressed"))]
     assert wrong and all(p.cause in ("threshold", "lag", "physiology", "sensor") for p in wrong)
     assert all(p.cause == "" for p in g.points if p not in wrong)
+
+
+def test_the_stand_in_robot_reacts_to_rounds_by_deliberations_settle_rule() -> None:
+    from benchmarks.physio import SETTLE_S, Variant
+    from services.deliberation.config import DeliberationSettings
+    from services.physio.pipeline_config import PipelineConfig
+
+    assert SETTLE_S == DeliberationSettings().outcome_settle_s > 0
+    profile = load_profile("default")
+    held = play_game(profile, 7, Variant("held", PipelineConfig()))
+    at_once = play_game(profile, 7, Variant("at_once", PipelineConfig(), settle_s=0.0))
+    assert set(at_once.reaction_how) == {"at_once"} and max(at_once.reaction_latency_s) == 0.0
+    assert held.reactions and 0.0 < max(held.reaction_latency_s) <= SETTLE_S + 1e-9
+    assert set(held.reaction_how) <= {"heart_responded", "settled", "person_acted", "sensor_lost", "dropped_game_over"}
+    # Every round gets a reaction, except a last pair the closing line answers.
+    assert len(held.reactions) + held.reaction_how["dropped_game_over"] == held.rounds

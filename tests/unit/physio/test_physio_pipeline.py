@@ -416,6 +416,40 @@ def test_smoothing_averages_the_last_valid_samples_and_restarts_after_an_invalid
     assert [s.bpm for s in of(out, HeartRateSample)] == [70.0, 71.5, 73.0, 76.0, None, 80.0, 81.0]
 
 
+# --- lag compensation (off by default) ---------------------------------------------------------
+
+
+def _first_high_s(out: list[Output]) -> float:
+    return min(a.t_ns for a in of(out, Arousal) if a.level == "high") / S
+
+
+def test_lag_compensation_judges_the_rise_a_first_order_lag_is_heading_for() -> None:
+    assert PipelineConfig().lag_compensation_s is None
+    tau = 2.0
+    rise = [70.0 + 8.0 * (1 - math.exp(-0.5 * (i + 1) / tau)) for i in range(12)]  # +8 bpm, tau 2 s
+    plain, comp = HeartRatePipeline(), HeartRatePipeline(PipelineConfig(lag_compensation_s=tau, lag_slope_samples=4))
+    outs = []
+    for pipe in (plain, comp):
+        out = pipe.start_game(0) + feed_on_grid(pipe, 0.5, [70.0] * 10 + rise)
+        assert pipe.baseline_bpm == 70.0
+        outs.append(out)
+    assert _first_high_s(outs[1]) < _first_high_s(outs[0])
+    # The published difference is the plain one; only the judgement is compensated.
+    assert [a.delta_bpm for a in of(outs[0], Arousal)] == [a.delta_bpm for a in of(outs[1], Arousal)]
+
+
+def test_lag_compensation_adds_tau_times_the_least_squares_slope_and_restarts_after_a_gap() -> None:
+    cfg = PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=4, arousal_threshold_bpm=4.9)
+    pipe = HeartRatePipeline(cfg)
+    out = pipe.start_game(0) + feed_on_grid(pipe, 0.5, [70.0] * 10)
+    # A ramp of 1 bpm/s: 3 bpm above the baseline plus 2 s x 1 bpm/s = 5 > 4.9, but 3 alone is not.
+    out = feed_on_grid(pipe, 5.5, [71.5, 72.0, 72.5, 73.0])
+    assert arousal_at(out, 7.0).level == "high"  # window 71.5..73.0: slope exactly 1 bpm/s
+    assert arousal_at(out, 7.0).delta_bpm == 3.0
+    out = pipe.feed(ns(7.5), 73.0, contact=False) + feed_on_grid(pipe, 8.0, [73.0])
+    assert arousal_at(out, 8.0).level == "low", "one sample after a gap: no slope yet, judged on 3 bpm"
+
+
 # --- sensor loss -------------------------------------------------------------------------------
 
 

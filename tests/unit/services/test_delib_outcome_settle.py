@@ -1,0 +1,268 @@
+"""When deliberation judges the user state for a round's reaction (``outcome_settle_s``).
+
+The brain runs on a fake host: timers are kept, not run, and fired by the test, so nothing
+sleeps; delays are checked in wall seconds under the time scale (``WorldClock.wall_delay``).
+"""
+
+from __future__ import annotations
+
+import random
+from collections import Counter
+from typing import Any
+
+import pytest
+
+from common import topics
+from common.clock import WorldClock
+from common.game import N_CELLS
+from common.messages.actuation import ActionStatus
+from common.messages.physio import HeartRate, SensorState
+from common.messages.speech import Utterance
+from common.messages.vision import CardEvent, CellObservation
+from services.deliberation.brain import RobotBrain
+from services.deliberation.config import DeliberationSettings
+from services.deliberation.policy import RulePolicy
+from services.deliberation.user_state import HeldReaction, reaction_delay_s
+
+TIME_SCALE = 10.0
+
+
+class Timer:
+    def __init__(self, delay: float, fn: Any) -> None:
+        self.delay, self.fn, self.cancelled = delay, fn, False
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+
+class Store:
+    def load(self, user: str) -> None:
+        return None
+
+    def clear_game(self, robot: str) -> None:
+        pass
+
+
+class Host:
+    """What RobotBrain uses of DeliberationService, recorded."""
+
+    def __init__(self, **settings: Any) -> None:
+        self.robot = "r1"
+        self.settings = DeliberationSettings(**settings)
+        self.clock = WorldClock(TIME_SCALE)
+        self.rng = random.Random(0)
+        self.rule = self.policy = RulePolicy()
+        self.store = Store()
+        self.counters: Counter[str] = Counter()
+        self.peers_alive = {"physio@r1": True}
+        self.timers: list[Timer] = []
+        self.published: list[tuple[str, Any]] = []
+
+    def peer_key(self, service: str, robot: str) -> str:
+        return f"{service}@{robot}"
+
+    def call_later(self, delay: float, fn: Any) -> Timer:
+        t = Timer(delay, fn)
+        self.timers.append(t)
+        return t
+
+    def publish(self, topic: str, msg: Any) -> None:
+        self.published.append((topic, msg))
+
+    def commit(self, *args: Any) -> int:
+        return 0
+
+    def policy_begin(self, *args: Any) -> None:
+        pass
+
+    def policy_end(self, *args: Any) -> list:
+        return []
+
+    # -- test helpers --
+    def settle_timers(self) -> list[Timer]:
+        return [t for t in self.timers if not t.cancelled and getattr(t.fn, "__name__", "") == "_settled"]
+
+    def decisions(self) -> list[Any]:
+        return [m for topic, m in self.published if topic == topics.DELIB_DECISION]
+
+
+FACES = {0: "cat", 1: "dog", 2: "cat", 3: "dog"}
+
+
+class Game:
+    """A game on the fake host, past the greeting, and a board that emits vision's events."""
+
+    def __init__(self, **settings: Any) -> None:
+        self.host = Host(**settings)
+        self.brain = RobotBrain(self.host, "r1")  # type: ignore[arg-type]
+        self.states = ["face_down"] * N_CELLS
+        self.brain.request("start", "ida")
+        self.end_behaviour()  # the greeting ends: playing
+        self.heart("low")
+
+    def end_behaviour(self) -> None:
+        g = self.brain.game
+        assert g is not None and g.busy is not None
+        self.brain.action(ActionStatus(command_id=g.busy, status="completed", t_ns=0))
+
+    def heart(self, arousal: str, valid: bool = True) -> None:
+        self.brain.heart_rate(HeartRate(t_ns=0, bpm=80.0 if valid else None, valid=valid,
+                                        arousal=arousal if valid else "unknown"))  # type: ignore[arg-type]
+
+    def _event(self, kind: str, cells: list[int]) -> None:
+        board = [CellObservation(state=s, face=FACES.get(i) if s == "face_up" else None, confidence=0.9)  # type: ignore[arg-type]
+                 for i, s in enumerate(self.states)]
+        self.brain.card_event(CardEvent(event=kind, cells=cells, faces=[FACES.get(c) for c in cells],  # type: ignore[arg-type]
+                                        confidence=0.9, board=board, frame_ns=0))
+
+    def flip(self, cell: int) -> None:
+        self.states[cell] = "face_up"
+        self._event("card_flipped_up", [cell])
+        up = [i for i, s in enumerate(self.states) if s == "face_up"]
+        if len(up) == 2 and FACES[up[0]] == FACES[up[1]]:
+            self._event("pair_matched", up)
+
+    def back(self, *cells: int) -> None:
+        for c in cells:
+            self.states[c] = "face_down"
+        self._event("cards_flipped_back", list(cells))
+
+    def mismatch(self) -> None:
+        self.flip(0)
+        self.flip(1)
+
+    def reactions(self) -> list[Any]:
+        return [d for d in self.host.decisions() if d.trigger.startswith("round_")]
+
+
+def test_the_reaction_waits_for_the_settle_time_under_the_time_scale() -> None:
+    game = Game()
+    game.mismatch()
+    assert game.reactions() == []
+    (timer,) = game.host.settle_timers()
+    assert timer.delay == pytest.approx(DeliberationSettings().outcome_settle_s / TIME_SCALE)
+    timer.fn()
+    (reaction,) = game.reactions()
+    assert reaction.trigger == "round_mismatched"
+
+
+def test_the_reaction_is_chosen_on_the_state_once_the_heart_has_responded() -> None:
+    game = Game(outcome_settle_on_high=False)
+    game.mismatch()
+    game.heart("low")  # the heart has not moved yet...
+    game.heart("high")  # ...then it rises with the person's stress
+    assert game.reactions() == []  # with outcome_settle_on_high off it waits the whole time
+    game.host.settle_timers()[0].fn()
+    (reaction,) = game.reactions()
+    assert reaction.user_state == "stressed"
+    assert reaction.behaviour == "encourage"  # the rule policy's answer to a stressed mismatch
+
+
+def test_a_high_sample_ends_the_wait_at_once() -> None:
+    game = Game()
+    game.mismatch()
+    game.heart("low")
+    assert game.reactions() == []
+    game.heart("high")
+    (reaction,) = game.reactions()
+    assert reaction.user_state == "stressed"
+    assert game.host.settle_timers() == []  # the timer is cancelled: no second reaction
+    assert len(game.reactions()) == 1
+
+
+def test_reacting_at_once_reads_the_state_before_the_heart_moved() -> None:
+    game = Game(outcome_settle_s=0.0)
+    game.mismatch()
+    (reaction,) = game.reactions()
+    assert reaction.user_state == "neutral"
+    assert game.host.settle_timers() == []
+
+
+def test_the_person_acting_first_gets_the_round_reacted_to_before_their_act() -> None:
+    game = Game(outcome_settle_on_high=False)
+    game.mismatch()
+    game.back(0, 1)  # flipped back before the settle time
+    (reaction,) = game.reactions()
+    assert reaction.trigger == "round_mismatched"
+    assert game.host.settle_timers() == []
+    g = game.brain.game
+    assert g is not None and g.pending is not None and g.pending.trigger == "flipped_back"  # next, in order
+    game.end_behaviour()
+    assert [d.trigger for d in game.host.decisions()][-1] == "round_mismatched"  # flipped_back: rule says nothing
+
+
+def test_a_question_during_the_wait_is_answered_after_the_reaction() -> None:
+    game = Game(outcome_settle_on_high=False)
+    game.mismatch()
+    game.brain.utterance(Utterance(utterance_id="u1", start_ns=0, end_ns=1, rejected=True, reject_reason="noise"))
+    (reaction,) = game.reactions()
+    assert reaction.trigger == "round_mismatched"
+    assert game.host.settle_timers() == []
+
+
+def test_without_a_heart_rate_the_robot_reacts_at_once_on_performance() -> None:
+    game = Game()
+    game.brain.sensor_state(SensorState(t_ns=0, state="lost"))
+    game.mismatch()
+    (reaction,) = game.reactions()
+    assert reaction.user_state == "neutral"
+    assert game.host.settle_timers() == []
+
+    absent = Game()
+    absent.host.peers_alive["physio@r1"] = False
+    absent.mismatch()
+    assert len(absent.reactions()) == 1
+
+
+def test_losing_the_sensor_during_the_wait_reacts_at_once() -> None:
+    game = Game()
+    game.mismatch()
+    game.brain.sensor_state(SensorState(t_ns=0, state="lost"))
+    (reaction,) = game.reactions()
+    assert reaction.user_state == "neutral"
+    assert game.host.settle_timers() == []
+
+
+def test_a_behaviour_still_running_at_the_settle_time_queues_the_reaction() -> None:
+    game = Game(outcome_settle_on_high=False)
+    game.flip(0)
+    game.brain._on_idle()  # the person waits: the robot tells them to flip the second card
+    assert game.brain.game is not None and game.brain.game.busy is not None
+    game.flip(1)
+    game.heart("high")
+    game.host.settle_timers()[0].fn()
+    assert game.reactions() == []
+    g = game.brain.game
+    assert g.pending is not None and g.pending.trigger == "round_mismatched" and g.pending.user_state == "stressed"
+    game.end_behaviour()
+    assert game.reactions()[0].user_state == "stressed"
+
+
+def test_the_last_pair_taken_before_the_settle_time_is_answered_by_the_closing_line(monkeypatch) -> None:
+    game = Game(outcome_settle_on_high=False)
+    g = game.brain.game
+    assert g is not None
+    g.view.pairs_found = 7  # one pair left on the board: cells 0 and 2
+    for i in range(N_CELLS):
+        if i not in (0, 2):
+            game.states[i] = g.view.states[i] = "empty"
+    game.flip(0)
+    game.flip(2)
+    assert game.host.settle_timers()
+    game.states[0] = game.states[2] = "empty"
+    game._event("pair_removed", [0, 2])
+    assert game.reactions() == []
+    assert game.host.decisions()[-1].trigger == "game_over"
+    assert game.host.settle_timers() == []
+
+
+def test_the_rule_itself() -> None:
+    assert reaction_delay_s(2.0, have_heart_rate=True) == 2.0
+    assert reaction_delay_s(2.0, have_heart_rate=False) == 0.0
+    assert reaction_delay_s(0.0, have_heart_rate=True) == 0.0
+    held = HeldReaction(on_high=True)
+    assert not held.hold("round_matched", 10.0, 0.0) and not held.held
+    assert held.hold("round_matched", 10.0, 2.0) and held.due_s == 12.0
+    assert not held.responded("low") and held.responded("high")
+    assert held.take() == "round_matched" and held.take() is None
+    assert not HeldReaction(on_high=False).responded("high")
