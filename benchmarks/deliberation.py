@@ -1,6 +1,7 @@
 """Deliberation figures: policy queries over Zenoh, the per-person store, personalisation, clarification.
 
-``python -m benchmarks.deliberation [--quick] [--personalisation] [--person-seeds N]`` prints a
+``python -m benchmarks.deliberation [--quick] [--personalisation] [--person-seeds N]
+[--first-person-seed K] [--relief-signal binary|graded] [--relief-reward R]`` prints a
 table and, as its last line, one JSON object (``--personalisation``: only the personalisation
 figures, which need no Zenoh process). The policy query goes from this process to a real deliberation process (the learned
 policy, a person with stored values); the bare-Zenoh query in the same run goes to a plain
@@ -130,15 +131,24 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the personalisation figures (no Zenoh processes)")
     ap.add_argument("--person-seeds", type=int, default=None, metavar="N",
                     help="simulated people per profile, seeds 1..N (default 10; 3 with --quick)")
+    ap.add_argument("--first-person-seed", type=int, default=1, metavar="K",
+                    help="personalisation: the first person seed (seeds K..K+N-1)")
+    ap.add_argument("--relief-signal", choices=("binary", "graded"), default=None,
+                    help="personalisation: stage 2's relief signal (default: the policy's default)")
+    ap.add_argument("--relief-reward", type=float, default=None, metavar="R",
+                    help="personalisation: stage 2's relief reward (default: the policy's default)")
     args = ap.parse_args(argv)
     console = Console(stderr=True)
     info = machine_info()
     settings = LearnedPolicySettings()
-    seeds = list(range(1, 1 + (args.person_seeds or (3 if args.quick else 10))))
+    first = args.first_person_seed
+    seeds = list(range(first, first + (args.person_seeds or (3 if args.quick else 10))))
+    relief = {k: v for k, v in (("relief_signal", args.relief_signal), ("relief_reward", args.relief_reward))
+              if v is not None}
     if args.personalisation:
         _, stage1 = ensure_stage1(settings, Path.home() / ".cache" / "brian" / "bench", seed=0)
         with tempfile.TemporaryDirectory(prefix="brian-bench-delib-") as d:
-            pers = _personalisation(console, settings, stage1, Path(d), seeds, args.quick)
+            pers = _personalisation(console, settings.model_copy(update=relief), stage1, Path(d), seeds, args.quick)
         fig = {**pers, "quick": args.quick, "machine": info}
         _print(fig)
         return 0
@@ -151,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         console.print("per-person store with 10,000 people ...")
         load = measure_user_load(tmp / "load.sqlite3", users=1000 if args.quick else 10_000,
                                  samples=300 if args.quick else 2000)
-        pers = _personalisation(console, settings, stage1, tmp, seeds, args.quick)
+        pers = _personalisation(console, settings.model_copy(update=relief), stage1, tmp, seeds, args.quick)
         console.print("clarification ...")
         clar = evaluate_clarification(500 if args.quick else 4000, seed=0)
     fig = {
@@ -188,6 +198,8 @@ def _personalisation(console: Console, settings: LearnedPolicySettings, stage1: 
         "personalisation_choices": f["choices"],
         "personalisation_games_per_person": games,
         "personalisation_seeds": f["seeds"],
+        "personalisation_relief_signal": settings.relief_signal,
+        "personalisation_relief_reward": settings.relief_reward,
         "personalisation_s": round(time.perf_counter() - t0, 1),
     }
 

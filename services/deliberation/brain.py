@@ -17,6 +17,7 @@ it drops a situation queued behind a behaviour: the closing line answers the las
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import uuid
 from typing import TYPE_CHECKING, Any
@@ -57,6 +58,7 @@ class RobotBrain:
         self.settings = host.settings
         self.game: GameSession | None = None
         self.arousal = "unknown"
+        self.rise_bpm: float | None = None  # heart rate over the baseline (stage 2's graded relief)
         self.sensor_lost = False
         self.last_primitive: str | None = None
         self._idle_timer: Any = None
@@ -227,6 +229,7 @@ class RobotBrain:
     def heart_rate(self, hr: HeartRate) -> None:
         """Keep the latest arousal reading, and follow the person's state as it changes."""
         self.arousal = hr.arousal if hr.valid else "unknown"
+        self.rise_bpm = hr.delta_bpm if hr.valid else None  # None too until the baseline is ready
         g = self.game
         if g is not None and g.phase == "playing":
             self._refresh_user_state()
@@ -237,6 +240,7 @@ class RobotBrain:
         """Follow the heart-rate sensor's health."""
         if msg.state == "lost":
             self.sensor_lost = True
+            self.rise_bpm = None
             self._settled()  # waiting no longer helps: react now, on performance alone
         elif msg.state in ("recovered", "baseline_ready"):
             self.sensor_lost = False
@@ -372,6 +376,9 @@ class RobotBrain:
         self._decide(s)
 
     def _decide(self, s: Situation) -> None:
+        # The heart rate as the behaviour starts (a queued situation waited for the robot):
+        # the learned policy measures the relief a behaviour brings from it.
+        s = dataclasses.replace(s, arousal_rise_bpm=self.rise_bpm if self._have_hr() else None)
         untaught = s.request is not None and s.request.intent not in _REQUEST_ACTS
         choice = self.host.rule.choose(s) if untaught else self.host.policy.choose(s)
         if choice is not None:

@@ -3,8 +3,10 @@
 Stage 1 is trained off-line on the simulated user (``brian train``, or here on first use,
 seeded, and cached in the data directory). Stage 2 runs in the game: the person's values start
 as a copy of stage 1 (only the entries they change are stored), the robot explores only while
-the person is stressed, and a behaviour is rewarded when it brings the person from stressed to
-not stressed. A person's values have two parts (:class:`PersonAgent`): their task values (the
+the person is stressed, and a behaviour answering a stressed person is rewarded by how much it
+relieved them: by default the share of their heart-rate rise over baseline it took away
+(``relief_signal: graded``), or, as in the paper, whether it brought them from stressed to not
+stressed (``binary``). A person's values have two parts (:class:`PersonAgent`): their task values (the
 MAXQ tables), which go on learning from the game as it is played, at stage 1's learning rate;
 and their relief values, one per behaviour family, learned from their stressed interactions
 only and added to the Root's choice while they read stressed. Live, nobody says which action was
@@ -21,7 +23,7 @@ import logging
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import Field
 
@@ -77,8 +79,26 @@ class LearnedPolicySettings(Section):
             values are as noisy on-line as off-line, so by default stage 1's.
         relief_prior_weight: How many of the person's own outcomes the prior of a relief value
             (the full relief reward) counts as.
-        relief_reward: Reward for bringing the person out of stress; also every family's relief
-            value before the person has shown otherwise.
+        relief_reward: Reward for a full relief outcome (see ``relief_signal``); also every
+            family's relief value before the person has shown otherwise. 20: with the graded
+            signal a relieving family's outcomes average about 0.7 and the others' 0.3-0.45,
+            and the difference must outweigh stage 1's task-value differences at a stressed
+            mismatch (about 1) and their on-line drift (1-3); at 10 the help- and instruction-
+            relieved people settled for 8 and 6 of 10 (``docs/deliberation.md``).
+        relief_signal: What a stressed interaction's relief outcome is. ``binary`` (the paper):
+            1 when the person's state reads stressed before the behaviour and not stressed at the
+            next interaction, else 0. ``graded`` (the default): how much of their heart-rate rise
+            over baseline the behaviour took away, from the rise when it was chosen
+            (:attr:`Situation.arousal_rise_bpm`) to the rise at the next interaction,
+            ``clip((ref - end) / ref, 0, 1)`` with ``ref`` the larger of the rise at the start and
+            ``relief_reference_bpm``: the heart lags the stress (and physio's reading lags the
+            heart), so when the robot answers a mismatch its stress has not reached the heart
+            rate yet, and a person read as stressed is taken to be at least at the arousal
+            threshold. The outcome is times ``relief_reward``. Without both readings (no sensor,
+            no baseline yet) the graded signal falls back to the binary one for that
+            interaction.
+        relief_reference_bpm: The least rise a stressed reading is taken to stand for (physio's
+            arousal threshold, the paper's 5 bpm).
         cache_users: People whose values are kept in memory.
     """
 
@@ -91,7 +111,9 @@ class LearnedPolicySettings(Section):
     explore_epsilon: float = Field(default=0.3, ge=0, le=1)
     alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
     relief_prior_weight: float = Field(default=1.0, gt=0)
-    relief_reward: float = Field(default=10.0, ge=0)
+    relief_reward: float = Field(default=20.0, ge=0)
+    relief_signal: Literal["binary", "graded"] = "graded"
+    relief_reference_bpm: float = Field(default=5.0, gt=0)
     cache_users: int = Field(default=64, ge=1)
 
     def stage1_learner(self) -> LearnerSettings:
@@ -205,8 +227,9 @@ class PersonAgent(MaxQAgent):
 
     The relief value of a behaviour family is the relief reward the person is expected to
     give when the robot plays that family while they read stressed: the paper's stage-2 reward
-    ("a successful action improves the user state from stressed to not stressed"), learned
-    per family as the paper plots it per sub-task. It is added to the Root's completion when
+    ("a successful action improves the user state from stressed to not stressed"), or its
+    graded form (the share of the heart-rate rise taken away), learned per family as the paper
+    plots it per sub-task. It is added to the Root's completion when
     the Root *chooses* a family in a stressed state, as MAXQ adds a pseudo-reward to the
     inside completion ``C~``: it steers the choice but is not reported upwards or fed back
     into the task values. It is kept out of the task values because the return is undiscounted
@@ -251,28 +274,33 @@ class PersonAgent(MaxQAgent):
         """How many of the person's stressed interactions ``family`` has answered."""
         return self.relief_n.get(family, 0.0)
 
-    def learn_relief(self, family: str, relieved: bool, reward: float, prior_weight: float) -> None:
-        """One stressed interaction answered with ``family``: did the person come out of stress?
+    def learn_relief(self, family: str, relieved: bool | float, reward: float, prior_weight: float) -> None:
+        """One stressed interaction answered with ``family``: how far did it relieve the person?
 
-        The relief value is the mean of the person's outcomes with the prior counted as
-        ``prior_weight`` outcomes: whether a behaviour relieves a person is taken to be stable
-        over a few games, and one outcome in two can be a misreading of the person's state, so
-        every outcome counts alike rather than the latest most.
+        ``relieved`` is the outcome in [0, 1]: True / False for the binary signal (out of stress
+        or not), the share of the arousal taken away for the graded one; the interaction earns
+        ``reward`` times it. The relief value is the mean of the person's outcomes with the
+        prior counted as ``prior_weight`` outcomes: whether a behaviour relieves a person is
+        taken to be stable over a few games, and one outcome in two can be a misreading of the
+        person's state, so every outcome counts alike rather than the latest most.
         """
         n = self.relief_count(family)
         old = self.relief_value(family)
-        self.relief[family] = old + ((reward if relieved else 0.0) - old) / (n + prior_weight + 1.0)
+        self.relief[family] = old + (reward * float(relieved) - old) / (n + prior_weight + 1.0)
         self.relief_n[family] = n + 1.0
 
-    def _c_inside(self, task, state, child):
-        # MaxQAgent chooses children (acting, greedy paths, and the child its completion update
-        # bootstraps from) by V + C~, and reports and stores C only; so a term added here
-        # steers the choice and nothing else. This overrides a private method: the MAXQ library
-        # has no public hook for it (yet).
-        value = super()._c_inside(task, state, child)
-        if task.name == self.graph.root and int(state[USER_STATE]) == U["stressed"]:
-            value += self.relief_value(child)
-        return value
+    @property
+    def choice_bonus_tasks(self) -> frozenset[str]:
+        """The Root: the relief values steer the choice of a behaviour family."""
+        return frozenset({self.graph.root})
+
+    def choice_bonus(self, task: str, state: Any, child: str) -> float:
+        """The person's relief value of the family ``child`` while they read stressed, else 0.
+
+        Added to the Root's ``V + C~`` only (see :meth:`MaxQAgent.choice_bonus`): it steers which
+        family is chosen, and is never stored in or learned into the task values.
+        """
+        return self.relief_value(child) if int(state[USER_STATE]) == U["stressed"] else 0.0
 
 
 def _primitives_under(graph, name: str) -> list[str]:
@@ -305,6 +333,7 @@ class _Person:
     last_obs: Any = None
     last_primitive: str | None = None
     was_stressed: bool = False
+    start_rise: float | None = None
     recorders: dict[str, RecordingDict] = field(default_factory=dict)
 
 
@@ -411,24 +440,41 @@ class MaxQPolicy:
         if person.controller is None or person.controller.done:
             person.controller = person.agent.start(obs, mode="recursive", learn=learn, explore=False)
         else:
-            relieved = person.was_stressed and not stressed
+            relieved = self.relief_outcome(person.was_stressed, stressed, person.start_rise, s.arousal_rise_bpm)
             cost = self._cost(person)
             if learn and person.was_stressed and person.last_primitive is not None:
                 person.agent.learn_relief(person.agent.family_of(person.last_primitive), relieved,
                                           self.settings.relief_reward, self.settings.relief_prior_weight)
-            reward = cost + (self.settings.relief_reward if relieved else 0.0)
+            reward = cost + self.settings.relief_reward * relieved
             person.controller.observe(cost, obs, False, False, 1.0)
             if person.controller.done:
                 person.controller = person.agent.start(obs, mode="recursive", learn=learn, explore=False)
         greedy = person.agent.greedy_action(obs)
         person.controller.explore = learn and stressed and self.settings.explore_epsilon > 0
         action = person.controller.act()
-        person.last_obs, person.was_stressed = obs, stressed
+        person.last_obs, person.was_stressed, person.start_rise = obs, stressed, s.arousal_rise_bpm
         prim = PRIMITIVES[action]
         person.last_primitive = prim.name
         values = self.root_values(person.agent, obs)
         return Choice(prim.behaviour, explored=action != greedy, values=values, variant=prim.variant,
                       primitive=prim.name, reward=reward, updates=tuple(self._updates(person)))
+
+    def relief_outcome(self, was_stressed: bool, stressed: bool, start_rise: float | None,
+                       end_rise: float | None) -> float:
+        """The relief outcome (0..1) of the last behaviour (see ``relief_signal``).
+
+        Args:
+            was_stressed: The person read stressed when the behaviour was chosen.
+            stressed: They read stressed now.
+            start_rise: Their heart-rate rise over baseline when it was chosen (None: unknown).
+            end_rise: Their rise now.
+        """
+        if not was_stressed:
+            return 0.0
+        if self.settings.relief_signal == "graded" and start_rise is not None and end_rise is not None:
+            ref = max(start_rise, self.settings.relief_reference_bpm)
+            return min(1.0, max(0.0, (ref - end_rise) / ref))
+        return 0.0 if stressed else 1.0
 
     def _cost(self, person: _Person) -> float:
         """Stage 1's estimate of the last primitive's reward where it was played."""

@@ -2,22 +2,30 @@
 
 A simulated person with a hidden preference (the behaviour family that relieves their stress)
 plays game after game with :class:`MaxQPolicy`, driven through the same ``choose`` path as the
-live service, observing only what the robot would observe (its user-state reading is right 80 %
-of the time). After each game we ask which family the person's policy now prefers in the probe
-situation "cards just turned over do not match, and the person is stressed" (the one situation
-where encouragement, instruction and help all have a fitting line: comfort, "turn them back",
-a hint). We also count how much of each game the person spends stressed (their true state),
+live service, observing only what the robot would observe: its user-state reading is right 80 %
+of the time, and its heart-rate rise over baseline is the simulated person's heart rate
+(:class:`common.sim.affect.HeartRateModel` with the profile's resting rate, noise, drift, wander,
+breathing, lag, dropouts and artefacts) read through physio's pipeline
+(:class:`services.physio.pipeline.HeartRatePipeline`: 2 Hz, artefact filter, a baseline of the
+first 10 valid samples of the game), see :class:`SimulatedHeart`. After each game we ask which
+family the person's policy now prefers in the probe situation "cards just turned over do not
+match, and the person is stressed" (the one situation where encouragement, instruction and help
+all have a fitting line: comfort, "turn them back", a hint). We also count how much of each game the person spends stressed (their true state),
 the outcome the preference is for.
 """
 
 from __future__ import annotations
 
+import math
+import random
 import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from common.sim import load_profile
+from common.sim.affect import HeartRateModel
+from common.sim.profile import PersonProfile
 from services.deliberation.clarification import Request
 from services.deliberation.learned import LearnedPolicySettings, MaxQPolicy
 from services.deliberation.policy import Situation
@@ -30,8 +38,15 @@ from services.deliberation.task.spaces import (
     MATCH,
     USER_STATE,
     USER_STATES,
+    PRIMITIVES,
     A,
 )
+from services.physio.pipeline import Arousal, HeartRatePipeline
+from services.physio.pipeline_config import PipelineConfig
+
+_NS = 1_000_000_000
+BASELINE_LEAD_S = 6.0
+"""Seconds of heart rate before the first interaction (the greeting): physio's baseline is taken then."""
 
 PROBE = {"human_act": "flip", "face_up": 2, "match": 0, "answer_known": 0, "user_state": "stressed",
          "last_robot": "instruct_flip_cards"}
@@ -39,13 +54,98 @@ PREFERENCES = {"relieved_by_help": "Help", "relieved_by_instruction": "Instruct"
                "relieved_by_encouragement": "Encourage"}
 
 
-def situation_of(obs, robot: str = "sim") -> Situation:
+def situation_of(obs, robot: str = "sim", arousal_rise_bpm: float | None = None) -> Situation:
     """The live situation the service would build for a task observation."""
     act = HUMAN_ACTS[int(obs[HUMAN_ACT])]
     request = Request(act[4:], (), 1.0) if act.startswith("ask_") else None
     return Situation("request" if request else "interaction", int(obs[FACE_UP]), bool(obs[MATCH]),
                      USER_STATES[int(obs[USER_STATE])], request, human_act=act,
-                     answer_known=bool(obs[ANSWER_KNOWN]), robot=robot)
+                     answer_known=bool(obs[ANSWER_KNOWN]), robot=robot, arousal_rise_bpm=arousal_rise_bpm)
+
+
+class _EnvAffect:
+    """The task environment's person as :class:`HeartRateModel` wants it: stress and excitement at a time.
+
+    The environment changes stress per interaction (a behaviour's relief when the robot starts
+    it, then a decay factor and, on a mismatch, a rise when the person acts). In time, an
+    interaction starts with the robot's behaviour and lasts the environment's ``duration``; the
+    decay is spread over it exponentially, so the levels at the next interaction are the
+    environment's own.
+    """
+
+    def __init__(self) -> None:
+        self.t0, self.s0, self.e0, self.dt = 0.0, 0.0, 0.0, math.inf
+        self.s_decay = self.e_decay = 1.0
+
+    def segment(self, t0: float, stress: float, excitement: float, dt: float, s_decay: float, e_decay: float) -> None:
+        self.t0, self.s0, self.e0, self.dt, self.s_decay, self.e_decay = t0, stress, excitement, dt, s_decay, e_decay
+
+    def at(self, t: float) -> tuple[float, float]:
+        x = min(1.0, max(0.0, (t - self.t0) / self.dt)) if math.isfinite(self.dt) else 0.0
+        return self.s0 * self.s_decay**x, self.e0 * self.e_decay**x
+
+
+class SimulatedHeart:
+    """The person's heart rate as the robot reads it, for one game of the task environment.
+
+    :class:`common.sim.affect.HeartRateModel` (the profile's heart) follows the environment's
+    stress and excitement in time (:class:`_EnvAffect`); it is sampled at 2 Hz into physio's
+    :class:`~services.physio.pipeline.HeartRatePipeline`, whose ``start_game`` is called
+    :data:`BASELINE_LEAD_S` before the first interaction, so the baseline is the mean of the
+    first 10 valid samples, as live. :meth:`rise` is the latest ``delta_bpm`` (None while
+    unknown), what physio publishes and deliberation would pass in the situation.
+
+    Args:
+        env: The environment, just reset.
+        profile: The person's profile (heart-rate parameters).
+        seed: Seed of the heart's own noise (independent of the game's).
+    """
+
+    def __init__(self, env: MemoryGameAssistEnv, profile: PersonProfile, seed: int) -> None:
+        self.env = env
+        self.affect = _EnvAffect()
+        self.affect.segment(-BASELINE_LEAD_S, env._p.stress, env._p.excitement, math.inf, 1.0, 1.0)
+        self.model = HeartRateModel(profile, self.affect,  # type: ignore[arg-type]
+                                    random.Random(seed), t0=-BASELINE_LEAD_S)
+        self.pipeline = HeartRatePipeline(PipelineConfig())
+        self.t = -BASELINE_LEAD_S
+        self._grid = -BASELINE_LEAD_S
+        self._rise: float | None = None
+        self._pending = (0.0, 0.0, 1.0, 1.0)
+        self._take(self.pipeline.start_game(round(self.t * _NS)))
+
+    def _take(self, outputs) -> None:
+        for o in outputs:
+            if isinstance(o, Arousal):
+                self._rise = o.delta_bpm
+
+    def advance(self, until: float) -> None:
+        """Sample the heart at every 2 Hz point up to ``until`` (seconds of game time)."""
+        while self._grid <= until + 1e-9:
+            bpm = self.model.sample(self._grid)
+            self._take(self.pipeline.feed(round(self._grid * _NS), bpm))
+            self._grid += 0.5
+        self.t = max(self.t, until)
+
+    def rise(self) -> float | None:
+        """The latest heart-rate rise over baseline physio would publish (None: unknown)."""
+        return self._rise
+
+    def behaviour(self, action: int) -> None:
+        """The robot starts primitive ``action`` now: the stress it relieves goes at once.
+
+        Reads the environment's hidden person (its stress before the step, as the environment
+        will relieve it), so call it just before ``env.step(action)``.
+        """
+        p, aff = self.env._p, self.env.um.affect
+        relief = self.env.relief.get(PRIMITIVES[action].family, 0.0)
+        self._pending = (p.stress * (1.0 - relief), p.excitement, aff.stress_decay, aff.excitement_decay)
+
+    def interaction_took(self, duration: float) -> None:
+        """The interaction begun by :meth:`behaviour` took ``duration`` seconds."""
+        s, e, sd, ed = self._pending
+        self.affect.segment(self.t, s, e, duration, sd, ed)
+        self.advance(self.t + duration)
 
 
 @dataclass
@@ -80,7 +180,8 @@ def personalise(policy: MaxQPolicy, profile: str, games: int, seed: int, hold: i
     person's own and stays so for every later game, at least ``hold`` games in all (None if it
     never settles so: a preference seen only in the last few games of the run is no evidence).
     """
-    relief = dict(load_profile(profile).relief)
+    person = load_profile(profile)
+    relief = dict(person.relief)
     env = MemoryGameAssistEnv(reward_mode="stage2", relief=relief)
     user = f"{profile}-{seed}"
     choices: list[str] = []
@@ -88,14 +189,18 @@ def personalise(policy: MaxQPolicy, profile: str, games: int, seed: int, hold: i
     for game in range(games):
         policy.begin_game("sim", user, None)
         obs, _ = env.reset(seed=seed * 1000 + game)
+        heart = SimulatedHeart(env, person, seed=7_000_003 * seed + game)
+        heart.advance(0.0)
         done = False
         steps = tense = 0
         while not done:
-            choice = policy.choose(situation_of(obs))
+            choice = policy.choose(situation_of(obs, arousal_rise_bpm=heart.rise()))
             assert choice is not None and choice.primitive is not None
             tense += env.true_user_state() == "stressed"
             steps += 1
-            obs, _, terminated, truncated, _ = env.step(A[choice.primitive])
+            heart.behaviour(A[choice.primitive])
+            obs, _, terminated, truncated, info = env.step(A[choice.primitive])
+            heart.interaction_took(info["duration"])
             done = terminated or truncated
         policy.end_game("sim", completed=terminated)
         choices.append(preferred_family(policy, user))

@@ -26,6 +26,9 @@ class Situation:
         human_act: What the person just did, in the learning task's terms (``flip``, ``ask_help``...).
         answer_known: Whether the robot knows the answer to the person's question.
         robot: The robot whose game this is.
+        arousal_rise_bpm: The person's heart rate above their baseline when the situation is
+            decided (physio's ``delta_bpm``), or None without a valid reading and a baseline.
+            Only the learned policy's graded relief signal reads it.
     """
 
     trigger: str
@@ -38,6 +41,7 @@ class Situation:
     human_act: str = "none"
     answer_known: bool = False
     robot: str = ""
+    arousal_rise_bpm: float | None = None
 
 
 @dataclass(frozen=True)

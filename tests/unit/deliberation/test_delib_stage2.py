@@ -16,7 +16,14 @@ from services.deliberation.learned import (
     Update,
     parse_state,
 )
-from services.deliberation.personalisation import PREFERENCES, PROBE, PersonalisationRun, new_policy, personalise
+from services.deliberation.personalisation import (
+    PREFERENCES,
+    PROBE,
+    PersonalisationRun,
+    SimulatedHeart,
+    new_policy,
+    personalise,
+)
 from services.deliberation.policy import Situation
 from services.deliberation.store import Entry
 
@@ -42,31 +49,76 @@ HANDFUL = 8
 """Games each person plays."""
 
 
-def _runs(stage1_policy: Path, tmp_path: Path, profile: str, online: bool = True) -> list[PersonalisationRun]:
-    settings = LearnedPolicySettings(stage1_file=stage1_policy, online=online)
+def _runs(stage1_policy: Path, tmp_path: Path, profile: str, online: bool = True,
+          **settings_: object) -> list[PersonalisationRun]:
+    settings = LearnedPolicySettings(stage1_file=stage1_policy, online=online, **settings_)
     return [personalise(new_policy(settings, tmp_path, seed), profile, HANDFUL, seed) for seed in SEEDS]
 
 
-@pytest.mark.parametrize("profile", [
-    "relieved_by_help",
-    pytest.param("relieved_by_instruction", marks=pytest.mark.xfail(strict=True, reason=(
-        "KNOWN LIMIT OF THE SIMULATED PERSON: stage 1 already instructs at most other turns, so "
-        "this person's stress stays shallow and a mismatch's stress falls below the threshold "
-        "by itself: at a stressed mismatch instruction relieves 0.98 of the time, encouragement "
-        "0.92 (0.93 and 0.90 as read), a difference of 0.3 reward against stage 1's 2-3 for "
-        "encouragement; telling 0.03 apart would take hundreds of mismatches per family"))),
-    pytest.param("relieved_by_encouragement", marks=pytest.mark.xfail(strict=True, reason=(
-        "KNOWN GAP: stage 1 already prefers encouragement here, and every family relieves this "
-        "person (their stress stays shallow: 0.92-0.98 at a stressed mismatch), so there is "
-        "nothing to learn; families still untried keep their optimistic relief value (10, above "
-        "the 9.3-9.6 any family can be seen to earn through misread states) and the task values "
-        "drift on-line by 1-2, so for some people (here 2 of 5) the choice moves to instruction "
-        "or help after a few games"))),
-])
+@pytest.mark.parametrize("profile", ["relieved_by_help", "relieved_by_instruction", "relieved_by_encouragement"])
 def test_within_a_handful_of_games_each_persons_policy_prefers_what_relieves_them(
         stage1_policy: Path, tmp_path: Path, profile: str) -> None:
     runs = _runs(stage1_policy, tmp_path, profile)
     assert [r.choices[-1] for r in runs] == [PREFERENCES[profile]] * len(SEEDS), [r.choices for r in runs]
+
+
+def test_the_graded_relief_signal_is_the_default_and_the_papers_binary_one_is_selectable() -> None:
+    assert LearnedPolicySettings().relief_signal == "graded"
+    assert LearnedPolicySettings(relief_signal="binary").relief_signal == "binary"
+    with pytest.raises(ValueError):
+        LearnedPolicySettings(relief_signal="hearts")
+
+
+def test_the_graded_outcome_is_the_share_of_the_heart_rate_rise_taken_away(policy: MaxQPolicy) -> None:
+    out = policy.relief_outcome
+    assert out(True, True, 12.0, 3.0) == pytest.approx(0.75)
+    assert out(True, False, 12.0, 15.0) == 0.0
+    assert out(True, False, 12.0, -2.0) == 1.0
+    # the heart lags a mismatch's stress: a stressed reading stands for at least the threshold rise
+    assert out(True, True, 1.0, 2.5) == pytest.approx(0.5)
+    assert out(False, False, 12.0, 0.0) == 0.0
+    # without both readings (no sensor, no baseline yet) it is the paper's binary outcome
+    assert out(True, False, None, 2.0) == 1.0 and out(True, True, 12.0, None) == 0.0
+
+
+@pytest.mark.parametrize("signal", ["binary", "graded"])
+def test_the_binary_signal_rewards_coming_out_of_stress_the_graded_one_the_fall_in_heart_rate(
+        stage1_policy: Path, tmp_path: Path, signal: str) -> None:
+    p = MaxQPolicy(LearnedPolicySettings(stage1_file=stage1_policy, relief_signal=signal), tmp_path, seed=0)
+    p.load()
+    p.begin_game("r", "ada", None)
+    first = p.choose(Situation("round_mismatched", 2, False, "stressed", human_act="flip", robot="r",
+                               arousal_rise_bpm=10.0))
+    assert first is not None and first.primitive is not None
+    cost = p._cost(p._active["r"])
+    # no longer read stressed, but the heart rate has hardly come down
+    calm = p.choose(Situation("flipped_back", 0, False, "neutral", human_act="flip_back", robot="r",
+                              arousal_rise_bpm=9.0))
+    family = p.person_agent("ada").family_of(first.primitive)
+    full = p.settings.relief_reward
+    outcome = 1.0 if signal == "binary" else 0.1
+    assert calm is not None and calm.reward == pytest.approx(cost + full * outcome)
+    # the relief value is the mean with the prior (the full reward) counted as one outcome
+    assert p.person_agent("ada").relief_value(family) == pytest.approx((full + full * outcome) / 2)
+    p.end_game("r", completed=False)
+
+
+def test_the_simulated_heart_is_read_as_physio_would_read_it() -> None:
+    """Baseline from the first 10 valid samples, then the rise over it, following the person's stress."""
+    from common.sim import load_profile
+    from services.deliberation.task.env import MemoryGameAssistEnv
+
+    env = MemoryGameAssistEnv(reward_mode="stage2")
+    env.reset(seed=1)
+    heart = SimulatedHeart(env, load_profile("relieved_by_help"), seed=1)
+    heart.advance(-2.0)
+    assert heart.rise() is None  # the baseline is still being taken
+    heart.advance(0.0)
+    assert heart.rise() is not None and abs(heart.rise()) < 5.0
+    env._p.stress = 0.7  # a very stressed person (45 * 0.7^2 = 22 bpm) ...
+    heart.behaviour(0)
+    heart.interaction_took(4.0)
+    assert heart.rise() > 8.0  # ... shows within a few seconds, through the heart's lag
 
 
 def test_the_help_relieved_persons_own_relief_values_rank_help_first(stage1_policy: Path, tmp_path: Path) -> None:

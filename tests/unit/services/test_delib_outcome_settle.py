@@ -266,3 +266,29 @@ def test_the_rule_itself() -> None:
     assert not held.responded("low") and held.responded("high")
     assert held.take() == "round_matched" and held.take() is None
     assert not HeldReaction(on_high=False).responded("high")
+
+
+class RecordingPolicy(RulePolicy):
+    """The rule policy, remembering every situation it was asked about."""
+
+    def __init__(self) -> None:
+        self.asked: list[Any] = []
+
+    def choose(self, s):  # type: ignore[override]
+        self.asked.append(s)
+        return super().choose(s)
+
+
+def test_the_policy_gets_the_heart_rate_rise_when_the_behaviour_starts() -> None:
+    game = Game(outcome_settle_s=0.0)
+    game.host.policy = policy = RecordingPolicy()
+    game.brain.heart_rate(HeartRate(t_ns=0, bpm=88.0, valid=True, arousal="high", baseline_bpm=80.0,
+                                    delta_bpm=8.0))
+    game.mismatch()
+    assert policy.asked[-1].trigger == "round_mismatched"
+    assert policy.asked[-1].arousal_rise_bpm == pytest.approx(8.0)
+    game.end_behaviour()
+    game.brain.sensor_state(SensorState(state="lost", t_ns=0))  # no reading: no rise
+    game.back(0, 1)
+    game.mismatch()
+    assert policy.asked[-1].arousal_rise_bpm is None
