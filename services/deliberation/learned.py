@@ -358,6 +358,7 @@ class MaxQPolicy:
         self._cache: OrderedDict[str, PersonAgent] = OrderedDict()
         self._versions: dict[str | None, int] = {}
         self._explained: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
+        self._memos: OrderedDict[tuple, dict] = OrderedDict()
 
     def load(self) -> None:
         """Load (or train and cache) the stage-1 policy."""
@@ -523,25 +524,34 @@ class MaxQPolicy:
         """
         return _rounded(agent.explain(obs)[1])
 
-    def explain(self, agent: MaxQAgent, state: dict[str, Any], user_id: str | None = None) -> dict[str, Any]:
-        """The greedy choice for a described state: primitive, path and root values.
+    def explain(self, agent: MaxQAgent, state: dict[str, Any] | tuple[int, ...],
+                user_id: str | None = None) -> dict[str, Any]:
+        """The greedy choice for a described state (or an observation): primitive, path and root values.
 
-        Answers are cached per (person, version of their values, state): a person's values only
-        change through this policy, which bumps their version, so a cached answer is never stale.
+        Answers are cached per (person, version of their values, state), and the sub-task values
+        behind them are memoised per (person, version) by what each sub-task reads of the state
+        (:meth:`MaxQAgent.explain`'s ``memo``): a person's values only change through this
+        policy, which bumps their version, so neither is ever stale.
         """
-        obs = parse_state(state)
-        key = (id(agent), user_id, self._versions.get(user_id, 0), obs)
+        obs = state if isinstance(state, tuple) else parse_state(state)
+        version = (id(agent), user_id, self._versions.get(user_id, 0))
+        key = (*version, obs)
         hit = self._explained.get(key)
         if hit is not None:
             return hit
-        answer = self._explain(agent, obs)
+        memo = self._memos.get(version)
+        if memo is None:
+            memo = self._memos[version] = {}
+            while len(self._memos) > 16:
+                self._memos.popitem(last=False)
+        answer = self._explain(agent, obs, memo)
         self._explained[key] = answer
         while len(self._explained) > 4096:
             self._explained.popitem(last=False)
         return answer
 
-    def _explain(self, agent: MaxQAgent, obs: tuple[int, ...]) -> dict[str, Any]:
-        d, values = agent.explain(obs)
+    def _explain(self, agent: MaxQAgent, obs: tuple[int, ...], memo: dict | None = None) -> dict[str, Any]:
+        d, values = agent.explain(obs, memo=memo)
         prim = self.graph.primitives[d.primitive]
         return {"primitive": prim.name, "behaviour": PRIMITIVES[prim.action].behaviour,
                 "family": PRIMITIVES[prim.action].family, "path": list(d.path),

@@ -166,7 +166,7 @@ class DeliberationService(Service):
         """What the robot would do for a person in a state, with its emotion and the values behind it."""
         try:
             obs_state = dict(req.state)
-            parse_state(obs_state)
+            obs = parse_state(obs_state)
         except ValueError as exc:
             raise ServeError("invalid", str(exc)) from None
         user_state = str(obs_state.get("user_state", "neutral"))
@@ -182,13 +182,13 @@ class DeliberationService(Service):
                 if self._stage1_agent is None:  # queries never learn, so one stage-1 agent serves all
                     self._stage1_agent = self.policy.person_agent(None)
                 agent = self._stage1_agent
-            ex = self.policy.explain(agent, obs_state, req.user_id if personal else None)
+            ex = self.policy.explain(agent, obs, req.user_id if personal else None)
             behaviour, primitive, path, values = ex["behaviour"], ex["primitive"], ex["path"], ex["values"]
         else:
             from services.deliberation.task.baseline import RuleTaskPolicy
             from services.deliberation.task.spaces import PRIMITIVES
 
-            prim = PRIMITIVES[RuleTaskPolicy().act(parse_state(obs_state))]
+            prim = PRIMITIVES[RuleTaskPolicy().act(obs)]
             behaviour, primitive, path, values, personal = prim.behaviour, prim.name, ["rule"], {}, False
         emotion = RobotEmotion().next(user_state, behaviour,
                                       after_match=obs_state.get("human_act") == "flip" and obs_state.get("match") == 1,

@@ -66,6 +66,10 @@ class Primitive:
             the state can map every state to ``()`` and needs a single table entry.
         abstraction_id: Version label of ``abstract`` (see the module docstring).
         description: Free text for documentation and logs.
+        reads: The observation's items (``state[i]``) that ``abstract`` reads, or None if
+            unknown. Declaring them lets an agent memoise the values of sub-tasks that read
+            the same items across states (:meth:`~.maxq.MaxQAgent.explain`); a wrong
+            declaration gives wrong values there, so test it (``tests/unit/task``).
     """
 
     name: str
@@ -73,6 +77,7 @@ class Primitive:
     abstract: Abstraction = canonical_state
     abstraction_id: str = IDENTITY_ABSTRACTION_ID
     description: str = ""
+    reads: tuple[Any, ...] | None = None
 
     def __post_init__(self) -> None:
         _check_name(self.name, "primitive")
@@ -129,6 +134,9 @@ class Task:
         abstraction_id: Version label of this task's functions (see the module docstring).
             Required whenever ``abstract`` or ``child_abstract`` is not the default.
         description: Free text for documentation and logs.
+        reads: The observation's items (``state[i]``) that this task's functions read (its
+            abstractions, termination, availability and pseudo-reward), or None if unknown;
+            see :attr:`Primitive.reads` and :meth:`TaskGraph.subtree_reads`.
     """
 
     name: str
@@ -142,6 +150,7 @@ class Task:
     abstraction_id: str = IDENTITY_ABSTRACTION_ID
     description: str = ""
     persist: Callable[[Any], bool] | None = None
+    reads: tuple[Any, ...] | None = None
 
     def __post_init__(self) -> None:
         _check_name(self.name, "task")
@@ -239,6 +248,9 @@ class TaskGraph:
         self._hash = hashlib.sha256(
             json.dumps(self.describe(), sort_keys=True, separators=(",", ":")).encode()
         ).hexdigest()
+        self._subtree_reads: dict[str, tuple[Any, ...] | None] = {}
+        for node in (*self._primitives, *reversed(self._order)):  # children before parents
+            self._subtree_reads[node] = self._reads_below(node)
 
     # -- structure -------------------------------------------------------------------------
 
@@ -353,6 +365,27 @@ class TaskGraph:
                 for p in sorted(self._primitives.values(), key=lambda p: p.name)
             ],
         }
+
+    def subtree_reads(self, name: str) -> tuple[Any, ...] | None:
+        """The observation items the value of node ``name`` depends on, or None if unknown.
+
+        The union of the declared ``reads`` of the node and of every node below it (None if any
+        of them is undeclared), in a stable order. ``V(name, s)`` under any tables is then a
+        function of these items of ``s`` alone, so it may be memoised by them.
+        """
+        return self._subtree_reads[name]
+
+    def _reads_below(self, name: str) -> tuple[Any, ...] | None:
+        node = self._tasks.get(name) or self._primitives[name]
+        if node.reads is None:
+            return None
+        items = set(node.reads)
+        for child in getattr(node, "children", ()):
+            below = self._subtree_reads[child]
+            if below is None:
+                return None
+            items.update(below)
+        return tuple(sorted(items, key=repr))
 
     def graph_hash(self) -> str:
         """Returns the stable sha256 (hex) of the graph's declared structure.

@@ -42,6 +42,7 @@ until it ends; recursively-optimal execution); ``mode="hierarchical_greedy"`` re
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -249,6 +250,10 @@ class _Frame:
     trace: list[tuple[Any, float]] = field(default_factory=list)
 
 
+def _no_items(state: Any) -> tuple:
+    return ()
+
+
 class MaxQAgent:
     """A MAXQ-Q learner over a task graph, for any env with a ``Discrete`` action space.
 
@@ -297,6 +302,20 @@ class MaxQAgent:
             )
             for name, task in graph.tasks.items()
         }
+        # Tasks whose value may be memoised by the observation items their subtree reads
+        # (explain's memo): declared reads, and nothing below them that steers a choice with
+        # anything but the tables (a choice bonus, or an overridden _c_inside).
+        self._memo_items: dict[str, Any] = {}
+        if inside_is_outside:
+            steered: set[str] = set()
+            for name in reversed(graph.task_order):  # children first
+                task = graph.tasks[name]
+                if name in bonus_tasks or any(c in steered for c in task.children):
+                    steered.add(name)
+                    continue
+                reads = graph.subtree_reads(name)
+                if reads is not None:
+                    self._memo_items[name] = operator.itemgetter(*reads) if reads else _no_items
 
     # -- properties ----------------------------------------------------------------------------
 
@@ -425,8 +444,13 @@ class MaxQAgent:
         """
         return 0.0
 
-    def _evaluate(self, name: str, state: Any, cache: dict[str, _Evaluation]) -> _Evaluation:
-        """EvaluateMaxNode: returns (value, leaf primitive, greedy child) of ``name`` in ``state``."""
+    def _evaluate(self, name: str, state: Any, cache: dict[str, _Evaluation],
+                  memo: dict[Any, _Evaluation] | None = None) -> _Evaluation:
+        """EvaluateMaxNode: returns (value, leaf primitive, greedy child) of ``name`` in ``state``.
+
+        ``cache`` holds this state's evaluations by node; ``memo`` (see :meth:`explain`) those of
+        other states, by the items of the state the node's subtree reads.
+        """
         found = cache.get(name)
         if found is not None:
             return found
@@ -437,6 +461,15 @@ class MaxQAgent:
                       name, name)
             cache[name] = result
             return result
+        memo_key = None
+        if memo is not None:
+            items = self._memo_items.get(name)
+            if items is not None:
+                memo_key = (name, items(state))
+                found = memo.get(memo_key)
+                if found is not None:
+                    cache[name] = found
+                    return found
         # The same as choosing by V + C~ over _available(task, state), written out with the
         # graph's functions bound in advance: policy queries and training spend their time here.
         task, entries, allowed, plain = plan
@@ -449,7 +482,7 @@ class MaxQAgent:
             if allowed is not None and not allowed(state, child):
                 continue
             evaluated = cache.get(child)
-            child_value, leaf, _ = evaluated if evaluated is not None else self._evaluate(child, state, cache)
+            child_value, leaf, _ = evaluated if evaluated is not None else self._evaluate(child, state, cache, memo)
             if plain:
                 score = child_value + table.get((name, canonical_state(abstract(state)), child), initial)
             else:
@@ -463,6 +496,8 @@ class MaxQAgent:
         else:
             result = (best_value + self._c_outside(task, state, best_child), best_leaf, best_child)
         cache[name] = result
+        if memo_key is not None:
+            memo[memo_key] = result
         return result
 
     def _available(self, task: Task, state: Any) -> list[str]:
@@ -543,8 +578,17 @@ class MaxQAgent:
         """
         return self._decompose(state, self._graph.root if task is None else task, {})
 
-    def explain(self, state: Any, task: str | None = None) -> tuple[Decomposition, dict[str, float]]:
+    def explain(self, state: Any, task: str | None = None,
+                memo: dict[Any, Any] | None = None) -> tuple[Decomposition, dict[str, float]]:
         """:meth:`decompose` and the task's choice values, from one evaluation of the hierarchy.
+
+        Args:
+            state: The observation.
+            task: The task to explain (default: the root).
+            memo: A dict the caller keeps from call to call **while the tables do not change**
+                (a new one after any update): sub-tasks whose graph declares what they read
+                (:meth:`TaskGraph.subtree_reads`) keep their values in it by those items of the
+                state, so that states which differ elsewhere do not evaluate them again.
 
         Returns:
             The decomposition of ``V(task, s)`` and ``{child: Q~(task, s, child)}`` (``V + C~``,
@@ -556,31 +600,29 @@ class MaxQAgent:
         """
         name = self._graph.root if task is None else task
         cache: dict[str, _Evaluation] = {}
-        decomposition = self._decompose(state, name, cache)
+        decomposition = self._decompose(state, name, cache, memo)
         node = self._graph.tasks[name]
         values = {}
         for child in self._graph.available_children(name, state):
             sub = self._graph.tasks.get(child)
-            v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache)[0]
+            v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache, memo)[0]
             values[child] = v + self._c_inside(node, state, child)
         return decomposition, values
 
-    def _decompose(self, state: Any, name: str, cache: dict[str, _Evaluation]) -> Decomposition:
+    def _decompose(self, state: Any, name: str, cache: dict[str, _Evaluation],
+                   memo: dict[Any, _Evaluation] | None = None) -> Decomposition:
         if self._graph.task(name).is_terminal(state):
             raise ValueError(f"task {name!r} is terminal in state {state!r}; nothing to decompose")
         steps: list[DecompositionStep] = []
+        initial = self._hparams.initial_value
         while name in self._graph.tasks:
             node = self._graph.tasks[name]
-            child = self._evaluate(name, state, cache)[2]
-            steps.append(
-                DecompositionStep(
-                    task=name,
-                    child=child,
-                    key=node.key(child, state),
-                    completion=self._c_outside(node, state, child),
-                    completion_inside=self._c_inside(node, state, child),
-                )
-            )
+            child = self._evaluate(name, state, cache, memo)[2]
+            key = node.key(child, state)
+            completion = self._tables.c.get((name, key, child), initial)  # _c_outside, key computed once
+            inside = completion if self._plans[name][3] else self._c_inside(node, state, child)
+            steps.append(DecompositionStep(task=name, child=child, key=key, completion=completion,
+                                           completion_inside=inside))
             name = child
         leaf_value = self._v_primitive(self._graph.primitives[name], state)
         total = leaf_value + sum(step.completion for step in steps)

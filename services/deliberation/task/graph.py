@@ -120,6 +120,14 @@ def _hint_key(s) -> tuple:
 _PRIMITIVE_KEYS = {"celebrate_match": (_celebrate_key, "line+after-celebrate"),
                    "help_hint": (_hint_key, "line+after-answer")}
 
+# What each function above reads of the observation (``Task.reads``: lets a MAXQ agent
+# memoise a sub-task's value across states that differ only elsewhere; checked exhaustively
+# in tests/unit/task/test_task_graph_reads.py).
+_LINE = (HUMAN_ACT, FACE_UP, MATCH, ANSWER_KNOWN)
+READS = {_never: (), _none: (), _root_key: (HUMAN_ACT, FACE_UP, MATCH, USER_STATE),
+         _board_key: (HUMAN_ACT, FACE_UP, MATCH), _help_key: (HUMAN_ACT, ANSWER_KNOWN), _line_key: _LINE,
+         _celebrate_key: (*_LINE, LAST_ROBOT), _hint_key: (*_LINE, LAST_ROBOT)}
+
 
 def memory_game_graph() -> TaskGraph:
     """The task graph (see the module docstring)."""
@@ -133,17 +141,20 @@ def memory_game_graph() -> TaskGraph:
     first_abstract = {"Celebrate": _none, "Encourage": _none, "Instruct": _board_key, "Help": _help_key}
     for family, subs in SECOND_LEVEL.items():
         tasks.append(Task(family, tuple(subs), _never, abstract=first_abstract[family], level=1, persist=persist[family],
-                          abstraction_id=f"{GRAPH_VERSION}/{family}", description=f"behaviour family {family}"))
+                          abstraction_id=f"{GRAPH_VERSION}/{family}", description=f"behaviour family {family}",
+                          reads=READS[first_abstract[family]]))
         for sub, prims in subs.items():
             tasks.append(Task(sub, (f"Say{sub}",), _never, abstract=_none, level=2, persist=_never,
-                              abstraction_id=f"{GRAPH_VERSION}/{sub}"))
+                              abstraction_id=f"{GRAPH_VERSION}/{sub}", reads=()))
             tasks.append(Task(f"Say{sub}", prims, _never, abstract=_none, level=3, persist=_never,
-                              abstraction_id=f"{GRAPH_VERSION}/Say{sub}", description="evokes primitives only"))
-    tasks.insert(0, Task("Root", tuple(SECOND_LEVEL), lambda s: False, abstract=_root_key, level=0,
-                         abstraction_id=f"{GRAPH_VERSION}/Root", description="the memory game"))
+                              abstraction_id=f"{GRAPH_VERSION}/Say{sub}", description="evokes primitives only",
+                              reads=()))
+    tasks.insert(0, Task("Root", tuple(SECOND_LEVEL), _never, abstract=_root_key, level=0,
+                         abstraction_id=f"{GRAPH_VERSION}/Root", description="the memory game",
+                         reads=READS[_root_key]))
     primitives = []
     for i, p in enumerate(PRIMITIVES):
         key, label = _PRIMITIVE_KEYS.get(p.name, (_line_key, "line"))
         primitives.append(Primitive(p.name, i, abstract=key, abstraction_id=f"{GRAPH_VERSION}/{label}",
-                                    description=f"{p.behaviour} ({p.variant or 'any'})"))
+                                    description=f"{p.behaviour} ({p.variant or 'any'})", reads=READS[key]))
     return TaskGraph("Root", tasks, primitives, name=GRAPH_VERSION)
