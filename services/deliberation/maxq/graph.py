@@ -66,10 +66,12 @@ class Primitive:
             the state can map every state to ``()`` and needs a single table entry.
         abstraction_id: Version label of ``abstract`` (see the module docstring).
         description: Free text for documentation and logs.
-        reads: The observation's items (``state[i]``) that ``abstract`` reads, or None if
-            unknown. Declaring them lets an agent memoise the values of sub-tasks that read
-            the same items across states (:meth:`~.maxq.MaxQAgent.explain`); a wrong
-            declaration gives wrong values there, so test it (``tests/unit/task``).
+        reads: What ``abstract`` reads of the observation, or None if unknown: items
+            (``state[i]`` for an ``i``) or features (a function of the state, when the
+            abstraction uses only, say, whether an item has one value). Declaring them lets an
+            agent memoise the values of sub-tasks across states that agree on them
+            (:meth:`~.maxq.MaxQAgent.explain`); a wrong declaration gives wrong values there,
+            so test it (``tests/unit/task/test_task_graph_reads.py``).
     """
 
     name: str
@@ -134,8 +136,8 @@ class Task:
         abstraction_id: Version label of this task's functions (see the module docstring).
             Required whenever ``abstract`` or ``child_abstract`` is not the default.
         description: Free text for documentation and logs.
-        reads: The observation's items (``state[i]``) that this task's functions read (its
-            abstractions, termination, availability and pseudo-reward), or None if unknown;
+        reads: What this task's functions (its abstractions, termination, availability and
+            pseudo-reward) read of the observation: items or features, or None if unknown;
             see :attr:`Primitive.reads` and :meth:`TaskGraph.subtree_reads`.
     """
 
@@ -367,11 +369,11 @@ class TaskGraph:
         }
 
     def subtree_reads(self, name: str) -> tuple[Any, ...] | None:
-        """The observation items the value of node ``name`` depends on, or None if unknown.
+        """What the value of node ``name`` depends on in the observation, or None if unknown.
 
-        The union of the declared ``reads`` of the node and of every node below it (None if any
-        of them is undeclared), in a stable order. ``V(name, s)`` under any tables is then a
-        function of these items of ``s`` alone, so it may be memoised by them.
+        The union of the declared ``reads`` (items and features) of the node and of every node
+        below it (None if any of them is undeclared), items first. ``V(name, s)`` under any
+        tables is then a function of these alone, so it may be memoised by them.
         """
         return self._subtree_reads[name]
 
@@ -385,7 +387,8 @@ class TaskGraph:
             if below is None:
                 return None
             items.update(below)
-        return tuple(sorted(items, key=repr))
+        return (*sorted((i for i in items if not callable(i)), key=repr),
+                *sorted((f for f in items if callable(f)), key=lambda f: f.__qualname__))
 
     def graph_hash(self) -> str:
         """Returns the stable sha256 (hex) of the graph's declared structure.

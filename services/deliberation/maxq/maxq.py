@@ -254,6 +254,20 @@ def _no_items(state: Any) -> tuple:
     return ()
 
 
+def _reader(reads: tuple[Any, ...]) -> Any:
+    """A function of the state giving what ``reads`` names (items, then features) as one key."""
+    items = [r for r in reads if not callable(r)]
+    features = [r for r in reads if callable(r)]
+    if not reads:
+        return _no_items
+    if not features:
+        return operator.itemgetter(*items)
+    get = operator.itemgetter(*items) if items else _no_items
+    if len(items) == 1:
+        return lambda s: (get(s), *[f(s) for f in features])
+    return lambda s: (*get(s), *[f(s) for f in features])
+
+
 class MaxQAgent:
     """A MAXQ-Q learner over a task graph, for any env with a ``Discrete`` action space.
 
@@ -315,7 +329,7 @@ class MaxQAgent:
                     continue
                 reads = graph.subtree_reads(name)
                 if reads is not None:
-                    self._memo_items[name] = operator.itemgetter(*reads) if reads else _no_items
+                    self._memo_items[name] = _reader(reads)
 
     # -- properties ----------------------------------------------------------------------------
 

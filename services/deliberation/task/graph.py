@@ -110,11 +110,11 @@ def _answer_heard(s) -> int | None:
 
 
 def _celebrate_key(s) -> tuple:
-    return (*_line_key(s), int(s[LAST_ROBOT]) == A["celebrate_match"])
+    return (*_line_key(s), _after_celebrate(s))
 
 
 def _hint_key(s) -> tuple:
-    return (*_line_key(s), int(s[LAST_ROBOT]) == _answer_heard(s))
+    return (*_line_key(s), _after_answer(s))
 
 
 _PRIMITIVE_KEYS = {"celebrate_match": (_celebrate_key, "line+after-celebrate"),
@@ -123,10 +123,18 @@ _PRIMITIVE_KEYS = {"celebrate_match": (_celebrate_key, "line+after-celebrate"),
 # What each function above reads of the observation (``Task.reads``: lets a MAXQ agent
 # memoise a sub-task's value across states that differ only elsewhere; checked exhaustively
 # in tests/unit/task/test_task_graph_reads.py).
+def _after_celebrate(s) -> bool:
+    return int(s[LAST_ROBOT]) == A["celebrate_match"]
+
+
+def _after_answer(s) -> bool:
+    return int(s[LAST_ROBOT]) == _answer_heard(s)
+
+
 _LINE = (HUMAN_ACT, FACE_UP, MATCH, ANSWER_KNOWN)
 READS = {_never: (), _none: (), _root_key: (HUMAN_ACT, FACE_UP, MATCH, USER_STATE),
          _board_key: (HUMAN_ACT, FACE_UP, MATCH), _help_key: (HUMAN_ACT, ANSWER_KNOWN), _line_key: _LINE,
-         _celebrate_key: (*_LINE, LAST_ROBOT), _hint_key: (*_LINE, LAST_ROBOT)}
+         _celebrate_key: (*_LINE, _after_celebrate), _hint_key: (*_LINE, _after_answer)}
 
 
 def memory_game_graph() -> TaskGraph:

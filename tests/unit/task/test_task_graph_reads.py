@@ -18,7 +18,7 @@ import pytest
 from services.deliberation.learned import LearnedPolicySettings, PersonAgent, stage2_hparams
 from services.deliberation.maxq import MaxQAgent
 from services.deliberation.task.graph import READS, memory_game_graph
-from services.deliberation.task.spaces import FAMILIES, OBS_NVEC, USER_STATE, U
+from services.deliberation.task.spaces import FAMILIES, LAST_ROBOT, OBS_NVEC, USER_STATE, U
 
 ALL_OBS = list(itertools.product(*(range(n) for n in OBS_NVEC)))
 
@@ -27,15 +27,17 @@ def sample(k: int, seed: int) -> list[tuple[int, ...]]:
     return random.Random(seed).sample(ALL_OBS, k)
 
 
+def declared(reads, s) -> tuple:
+    return tuple(r(s) if callable(r) else s[r] for r in reads)
+
+
 @pytest.mark.parametrize("fn", list(READS), ids=lambda f: f.__name__)
-def test_each_function_reads_only_the_items_it_declares(fn) -> None:
-    unread = [i for i in range(len(OBS_NVEC)) if i not in READS[fn]]
-    for s in sample(400, seed=1):
-        out = fn(s)
-        for i in unread:
-            for value in range(OBS_NVEC[i]):
-                changed = s[:i] + (value,) + s[i + 1:]
-                assert fn(changed) == out, f"{fn.__name__} reads item {i} but does not declare it"
+def test_each_function_reads_only_what_it_declares(fn) -> None:
+    """Every observation (all of them): two that agree on what ``fn`` declares get one answer."""
+    answers: dict[tuple, object] = {}
+    for s in ALL_OBS:
+        out = answers.setdefault(declared(READS[fn], s), fn(s))
+        assert fn(s) == out, f"{fn.__name__} reads more than {READS[fn]} (at {s})"
 
 
 def test_every_node_declares_what_its_functions_read() -> None:
@@ -47,7 +49,7 @@ def test_every_node_declares_what_its_functions_read() -> None:
             if f is not None:
                 assert set(READS[f]) <= set(node.reads), node.name
     assert g.subtree_reads("Encourage") == g.subtree_reads("Instruct")  # no user state, no last line
-    assert USER_STATE not in g.subtree_reads("Help")
+    assert USER_STATE not in g.subtree_reads("Help") and LAST_ROBOT not in g.subtree_reads("Help")
 
 
 def random_tables(agent: MaxQAgent, seed: int) -> None:
