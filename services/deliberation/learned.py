@@ -551,10 +551,10 @@ class MaxQPolicy:
         return answer
 
     def _explain(self, agent: MaxQAgent, obs: tuple[int, ...], memo: dict | None = None) -> dict[str, Any]:
-        d, values = agent.explain(obs, memo=memo)
-        prim = self.graph.primitives[d.primitive]
+        path, values = agent.choice(obs, memo=memo)
+        prim = self.graph.primitives[path[-1]]
         return {"primitive": prim.name, "behaviour": PRIMITIVES[prim.action].behaviour,
-                "family": PRIMITIVES[prim.action].family, "path": list(d.path),
+                "family": PRIMITIVES[prim.action].family, "path": list(path),
                 "values": _rounded(values)}
 
 

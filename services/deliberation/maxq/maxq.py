@@ -623,6 +623,36 @@ class MaxQAgent:
             values[child] = v + self._c_inside(node, state, child)
         return decomposition, values
 
+    def choice(self, state: Any, memo: dict[Any, Any] | None = None) -> tuple[tuple[str, ...], dict[str, float]]:
+        """The greedy path from the root and the root's choice values: :meth:`explain` without
+        the decomposition's per-step completions, for answering "what would it do" quickly.
+
+        Args:
+            state: The observation (the root must not be terminal in it).
+            memo: As for :meth:`explain`.
+
+        Returns:
+            ``(path, values)``: the node names from the root down to the primitive (the
+            decomposition's ``path``), and ``{child: V + C~}`` of the root's applicable children.
+        """
+        name = self._graph.root
+        cache: dict[str, _Evaluation] = {}
+        path = [name]
+        while name in self._plans:
+            name = self._evaluate(name, state, cache, memo)[2]
+            path.append(name)
+        root = self._graph.tasks[self._graph.root]
+        values = {}
+        for child in self._graph.available_children(root.name, state):
+            evaluated = cache.get(child)
+            if evaluated is None:
+                sub = self._graph.tasks.get(child)
+                v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache, memo)[0]
+            else:
+                v = evaluated[0]
+            values[child] = v + self._c_inside(root, state, child)
+        return tuple(path), values
+
     def _decompose(self, state: Any, name: str, cache: dict[str, _Evaluation],
                    memo: dict[Any, _Evaluation] | None = None) -> Decomposition:
         if self._graph.task(name).is_terminal(state):

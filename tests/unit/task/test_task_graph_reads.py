@@ -66,6 +66,8 @@ def random_tables(agent: MaxQAgent, seed: int) -> None:
 
 def explanation(agent: MaxQAgent, s, memo=None):
     d, values = agent.explain(s, memo=memo)
+    path, choice_values = agent.choice(s, memo=memo)
+    assert path == d.path and choice_values == values  # the quick form agrees with the full one
     return d.path, round(d.total, 9), {k: round(v, 9) for k, v in values.items()}
 
 
