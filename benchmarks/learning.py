@@ -1,7 +1,8 @@
 """Learning benchmark: MAXQ-Q against flat Q-learning on the memory game (the paper's Figure 5).
 
 Run ``python -m benchmarks.learning`` (``--quick`` for a smoke run, ``--jobs N`` worker
-processes, 2 by default; ``--sweep`` for the hyper-parameter sweep the presets come from;
+processes, 2 by default; ``--sweep`` for the hyper-parameter sweep the presets come from,
+``--sweep-schedules`` for the schedule options swept on top of it;
 ``--throughput`` for training steps/s alone, to be run when the machine is quiet).
 
 What it measures, over several learner seeds (``docs/task-graph.md`` "Convergence" defines
@@ -36,6 +37,16 @@ runs every configuration on tuning seed 100; pass 2 runs each learner's best
 both seeds, preferring among those within ``SWEEP_TOLERANCE`` of it the one that converges in
 the fewest episodes. Tuning uses its own evaluation games (seeds from ``SWEEP_EVAL_BASE``).
 
+The schedules sweep (``--sweep-schedules``, also with ``--learner``) tunes the learners'
+schedule options with the same two passes, seeds, games, budgets and choice: each learner's
+``SCHEDULE_BASES`` (its pass-1 top ``SWEEP_FINALISTS`` of the grid above) x exploration floor
+(``SCHEDULE_EPSILON_FLOORS``) x learning rate (``SCHEDULE_ALPHA_FLOORS``: constant, or annealed
+towards a share of alpha by the factor :func:`alpha_decay_for` the learner's budget). The same
+construction for both learners; the floor-0, constant-alpha configurations are the bases, so
+their figures equal the full sweep's (every run is deterministic from its seed). The bases go
+to pass 2 as well as the pass-1 best (``incumbents``): a schedule option must beat them over both
+tuning seeds, not on seed 100 alone.
+
 The last line printed is one JSON object with every figure.
 """
 
@@ -49,8 +60,8 @@ import os
 import statistics
 import sys
 import time
-from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from rich.console import Console
@@ -88,6 +99,21 @@ SWEEP_TOLERANCE = 5.0
 SWEEP_FINALISTS = 3
 """Configurations per learner re-run on the second tuning seed."""
 MAX_FINAL_EPSILON = 0.05
+
+# The schedules sweep (``--sweep-schedules``): each learner's best configurations of the grid
+# above crossed with the schedule options. Its bases are each learner's pass-1 top
+# ``SWEEP_FINALISTS`` of the full sweep on graph ``memory-game-3`` (docs/task-graph.md, "The
+# sweep"), as (alpha, epsilon decay, initial value); re-deriving them re-runs that sweep.
+SCHEDULE_BASES: dict[str, tuple[tuple[float, float, float], ...]] = {
+    "maxq": ((0.05, 0.995, 0.0), (0.1, 0.995, 1.0), (0.1, 0.98, 1.0)),
+    "flat": ((0.025, 0.998, 0.0), (0.025, 0.99975, 0.0), (0.0125, 0.999, 1.0)),
+}
+SCHEDULE_EPSILON_FLOORS = (0.0, 0.02, 0.05)
+"""Exploration floors (``LearnerSettings.epsilon_floor``)."""
+SCHEDULE_ALPHA_FLOORS: tuple[float | None, ...] = (None, 0.25, 0.0)
+"""Learning-rate options: None is a constant alpha; a number anneals alpha towards that share of
+it, with the excess over the floor falling to ``MAX_FINAL_EPSILON`` of its start by the end of
+the learner's budget (:func:`alpha_decay_for`): the same rule for both learners."""
 
 
 @dataclass(frozen=True)
@@ -400,8 +426,19 @@ def render(fig: dict[str, Any], console: Console) -> None:
     console.print(f"total {fig['total_s']} s")
 
 
+def _alpha_schedule(s: dict[str, Any]) -> str:
+    if s["alpha_decay"] == 1.0:
+        return "constant"
+    return f"to {s['alpha_floor']:g} by {s['alpha_decay']:g}"
+
+
 def _settings(s: dict[str, Any]) -> str:
-    return f"alpha {s['alpha']:g}, decay {s['epsilon_decay']:g}, init {s['initial_value']:g}"
+    text = f"alpha {s['alpha']:g}, decay {s['epsilon_decay']:g}, init {s['initial_value']:g}"
+    if s["epsilon_floor"]:
+        text += f", epsilon floor {s['epsilon_floor']:g}"
+    if s["alpha_decay"] != 1.0:
+        text += f", alpha {_alpha_schedule(s)}"
+    return text
 
 
 def _fmt(x: Any) -> str:
@@ -451,6 +488,39 @@ def sweep_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
     return grid, skipped
 
 
+def alpha_decay_for(episodes: int) -> float:
+    """The per-episode factor that leaves ``MAX_FINAL_EPSILON`` of alpha's excess over its floor
+    at the end of a budget of ``episodes`` (rounded to 5 decimals: 0.9985 for 2,000 episodes,
+    0.99985 for 20,000)."""
+    return round(MAX_FINAL_EPSILON ** (1.0 / episodes), 5)
+
+
+def schedule_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
+                  ) -> tuple[list[tuple[Algorithm, LearnerSettings]], list[dict[str, Any]]]:
+    """The schedules sweep's configurations: each learner's ``SCHEDULE_BASES`` x exploration
+    floor x learning-rate option (the floor-0, constant-alpha ones are the bases themselves).
+
+    The epsilon rule applies to the decaying part of epsilon (``decay**episodes`` at most
+    ``MAX_FINAL_EPSILON``); a floor is an explicit choice on top of it.
+    """
+    grid, skipped = [], []
+    for algorithm in learners:
+        episodes = plan.episodes(algorithm)
+        for alpha, decay, init in SCHEDULE_BASES[algorithm]:
+            for floor in SCHEDULE_EPSILON_FLOORS:
+                for share in SCHEDULE_ALPHA_FLOORS:
+                    options: dict[str, float] = {"epsilon_floor": floor}
+                    if share is not None:
+                        options |= {"alpha_decay": alpha_decay_for(episodes), "alpha_floor": alpha * share}
+                    s = LearnerSettings(alpha=alpha, epsilon_decay=decay, initial_value=init, **options)
+                    if decay**episodes > MAX_FINAL_EPSILON:
+                        skipped.append({"algorithm": algorithm, **asdict(s),
+                                        "final_epsilon": round(decay**episodes, 3)})
+                    else:
+                        grid.append((algorithm, s))
+    return grid, skipped
+
+
 def summarise_configs(results: Sequence[RunResult], algorithm: Algorithm) -> list[dict[str, Any]]:
     """One row per configuration of ``algorithm``: mean final return over its seeds and more."""
     rows: dict[LearnerSettings, list[Curve]] = {}
@@ -467,6 +537,11 @@ def summarise_configs(results: Sequence[RunResult], algorithm: Algorithm) -> lis
     return sorted(table, key=lambda row: -row["final_return"])
 
 
+def settings_of(row: dict[str, Any]) -> LearnerSettings:
+    """The settings a :func:`summarise_configs` row describes."""
+    return LearnerSettings(**{f.name: row[f.name] for f in fields(LearnerSettings)})
+
+
 def choose(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The best final return; among rows within ``SWEEP_TOLERANCE`` of it, the fastest to converge."""
     best = max(row["final_return"] for row in rows)
@@ -475,19 +550,34 @@ def choose(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
                                       -row["final_return"]))
 
 
-def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("maxq", "flat")) -> dict[str, Any]:
+def schedule_bases(algorithm: Algorithm) -> list[LearnerSettings]:
+    """``algorithm``'s ``SCHEDULE_BASES`` as settings (constant alpha, no exploration floor)."""
+    return [LearnerSettings(alpha=a, epsilon_decay=d, initial_value=i) for a, d, i in SCHEDULE_BASES[algorithm]]
+
+
+def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("maxq", "flat"),
+          grid_of: Any = sweep_grid, incumbents: Callable[[Algorithm], Sequence[LearnerSettings]] | None = None,
+          ) -> dict[str, Any]:
     """Both passes of the sweep: every configuration on the first tuning seed, then the best
-    ``SWEEP_FINALISTS`` of each learner on the second one, and the choice among those."""
+    ``SWEEP_FINALISTS`` of each learner on the second one, and the choice among those.
+
+    Args:
+        grid_of: The configurations, as :func:`sweep_grid` (the default) or :func:`schedule_grid`.
+        incumbents: Configurations of each learner that go to pass 2 whatever their pass-1 rank
+            (the schedules sweep's bases: the full sweep's finalists, which have two tuning
+            seeds' results there, so that a new option must beat them on both seeds, not on one).
+    """
     sweep_plan = plan.for_sweep()
-    grid, skipped = sweep_grid(plan, learners)
+    grid, skipped = grid_of(plan, learners)
     log(f"sweep pass 1: {len(grid)} configurations on seed {SWEEP_SEEDS[0]}; {len(skipped)} skipped")
     first = run_all([RunSpec(a, s, SWEEP_SEEDS[0], plan.episodes(a), sweep_plan.protocol(a))
                      for a, s in grid], pool, log)
     finalists: list[tuple[Algorithm, LearnerSettings]] = []
     for algorithm in learners:
-        rows = summarise_configs(first, algorithm)[:SWEEP_FINALISTS]
-        finalists += [(algorithm, LearnerSettings(row["alpha"], row["epsilon_decay"], row["initial_value"],
-                                                  row["gamma"])) for row in rows]
+        chosen = [settings_of(row) for row in summarise_configs(first, algorithm)[:SWEEP_FINALISTS]]
+        if incumbents is not None:
+            chosen += [s for s in incumbents(algorithm) if s not in chosen]
+        finalists += [(algorithm, s) for s in chosen]
     log(f"sweep pass 2: {len(finalists)} finalists on seeds {SWEEP_SEEDS[1:]}")
     second = run_all([RunSpec(a, s, seed, plan.episodes(a), sweep_plan.protocol(a))
                       for a, s in finalists for seed in SWEEP_SEEDS[1:]], pool, log)
@@ -506,12 +596,13 @@ def render_sweep(result: dict[str, Any], console: Console) -> None:
         if part is None:
             continue
         for name, rows in (("pass 1", part["pass1"]), ("finalists", part["finalists"])):
-            t = Table("alpha", "decay", "init", "final return", "episodes to converge", "per seed", "entries",
-                      title=f"sweep {name}: {algorithm}")
+            t = Table("alpha", "decay", "init", "eps floor", "alpha schedule", "final return",
+                      "episodes to converge", "per seed", "entries", title=f"sweep {name}: {algorithm}")
             for row in rows:
                 mark = " *" if name == "finalists" and row == part["chosen"] else ""
                 t.add_row(f"{row['alpha']:g}", f"{row['epsilon_decay']:g}", f"{row['initial_value']:g}",
-                          f"{row['final_return']:.1f}{mark}", _fmt(row["episodes_to_converge"]),
+                          f"{row['epsilon_floor']:g}", _alpha_schedule(row), f"{row['final_return']:.1f}{mark}",
+                          _fmt(row["episodes_to_converge"]),
                           _list(row["per_seed_converge"]), str(row["table_entries"]))
             console.print(t)
 
@@ -545,6 +636,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.learning", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="A smoke run (two seeds, short budgets)")
     ap.add_argument("--sweep", action="store_true", help="Run the hyper-parameter sweep instead")
+    ap.add_argument("--sweep-schedules", action="store_true",
+                    help="Sweep the schedule options (exploration floor, annealed alpha) over each learner's "
+                         "best configurations of the --sweep grid")
     ap.add_argument("--throughput", action="store_true", help="Only measure training steps/s (run it when quiet)")
     ap.add_argument("--jobs", type=int, help="Worker processes (default: 2, or 1 on a 1-CPU machine)")
     ap.add_argument("--seeds", type=int, help="Number of reported seeds (from 0)")
@@ -572,14 +666,22 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     pool = multiprocessing.get_context("fork").Pool(plan.jobs) if plan.jobs > 1 else None
     on_fire = pool.terminate if pool is not None else (lambda: None)
-    watchdog = start_watchdog(plan.budget_s * (6 if args.sweep else 1), on_fire, BENCHMARK)
+    sweeping = args.sweep or args.sweep_schedules
+    watchdog = start_watchdog(plan.budget_s * (6 if sweeping else 1), on_fire, BENCHMARK)
     try:
-        if args.sweep:
+        if sweeping:
             learners: tuple[Algorithm, ...] = ("maxq", "flat") if args.learner == "both" else (args.learner,)
-            result = sweep(plan, pool, log, learners)
+            if args.sweep_schedules:
+                result = sweep(plan, pool, log, learners, schedule_grid, schedule_bases)
+                grid: dict[str, Any] = {"bases": SCHEDULE_BASES, "epsilon_floor": SCHEDULE_EPSILON_FLOORS,
+                                        "alpha_floor_share": SCHEDULE_ALPHA_FLOORS,
+                                        "alpha_decay": {a: alpha_decay_for(plan.episodes(a)) for a in learners}}
+            else:
+                result = sweep(plan, pool, log, learners)
+                grid = {"alpha": SWEEP_ALPHAS, "epsilon_decay": SWEEP_DECAYS, "initial_value": SWEEP_INITS}
             render_sweep(result, Console())
-            out = {"benchmark": f"{BENCHMARK}-sweep",
-                   "grid": {"alpha": SWEEP_ALPHAS, "epsilon_decay": SWEEP_DECAYS, "initial_value": SWEEP_INITS},
+            out = {"benchmark": f"{BENCHMARK}-sweep{'-schedules' if args.sweep_schedules else ''}",
+                   "grid": grid,
                    "tuning_seeds": SWEEP_SEEDS, "tuning_eval_seed_base": SWEEP_EVAL_BASE,
                    "tolerance": SWEEP_TOLERANCE, **result, "plan": asdict(plan.for_sweep()), "machine": info,
                    "total_s": round(time.perf_counter() - t0, 1)}

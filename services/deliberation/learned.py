@@ -73,6 +73,9 @@ class LearnedPolicySettings(Section):
         stage1_alpha: Stage-1 learning rate.
         stage1_epsilon_decay: Stage-1 per-episode epsilon decay (levels 0-2; level 3 greedy).
         stage1_initial_value: Stage-1 value of a table entry never updated.
+        stage1_epsilon_floor: Stage-1 exploration floor (``LearnerSettings.epsilon_floor``).
+        stage1_alpha_decay: Stage-1 per-episode factor of the annealed learning rate (1: constant).
+        stage1_alpha_floor: Stage-1 learning rate the annealed one approaches.
         online: Learn on-line, per person (stage 2).
         explore_epsilon: Exploration of levels 0-2 while the person is stressed (else greedy).
         alpha: Stage-2 learning rate of the person's task values (the MAXQ tables); the task
@@ -107,6 +110,9 @@ class LearnedPolicySettings(Section):
     stage1_alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
     stage1_epsilon_decay: float = Field(default=MAXQ_STAGE1.epsilon_decay, gt=0, le=1)
     stage1_initial_value: float = MAXQ_STAGE1.initial_value
+    stage1_epsilon_floor: float = Field(default=MAXQ_STAGE1.epsilon_floor, ge=0, lt=1)
+    stage1_alpha_decay: float = Field(default=MAXQ_STAGE1.alpha_decay, gt=0, le=1)
+    stage1_alpha_floor: float = Field(default=MAXQ_STAGE1.alpha_floor, ge=0, le=1)
     online: bool = True
     explore_epsilon: float = Field(default=0.3, ge=0, le=1)
     alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
@@ -119,7 +125,8 @@ class LearnedPolicySettings(Section):
     def stage1_learner(self) -> LearnerSettings:
         """The stage-1 hyper-parameters as the training module's :class:`LearnerSettings`."""
         return LearnerSettings(alpha=self.stage1_alpha, epsilon_decay=self.stage1_epsilon_decay,
-                               initial_value=self.stage1_initial_value)
+                               initial_value=self.stage1_initial_value, epsilon_floor=self.stage1_epsilon_floor,
+                               alpha_decay=self.stage1_alpha_decay, alpha_floor=self.stage1_alpha_floor)
 
 
 def stage1_hparams(settings: LearnedPolicySettings) -> MaxQHParams:

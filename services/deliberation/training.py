@@ -96,51 +96,91 @@ CONVERGENCE_TAIL = 0.2
 class LearnerSettings:
     """The swept hyper-parameters of one learner (the same grid serves MAXQ and flat Q).
 
+    Every schedule counts the learner's completed training episodes (``ScheduleUnit.EPISODE``),
+    the one clock the two learners share: a MAXQ "visit" counts entries into one task, a flat-Q
+    "visit" counts every decision, so visit-unit schedules would not mean the same for both.
+
     Parameters:
-        alpha: Constant learning rate.
+        alpha: Learning rate at the start (constant unless ``alpha_decay < 1``).
         epsilon_decay: Per-episode factor of the exponential epsilon schedule, which starts
             at 1 (MAXQ: at the Root, 1st and 2nd level; the 3rd level is greedy, paper §6.5).
         initial_value: Value of every table entry not yet updated (both learners).
         gamma: Discount per second of interaction (SMDP durations from the env); 1 is the
             paper's undiscounted "cost of finishing the game".
+        epsilon_floor: The exploration floor: epsilon is
+            ``epsilon_floor + (1 - epsilon_floor) * epsilon_decay**episode``, so that the
+            learner keeps trying (and so keeps updating the values of) the choices its greedy
+            policy has stopped making. 0 (the default) is the plain exponential decay to 0.
+        alpha_decay: Per-episode factor of an exponentially annealed learning rate,
+            ``alpha_floor + (alpha - alpha_floor) * alpha_decay**episode`` (the schedules'
+            standard exponential shape, on the same clock as epsilon): a large step early,
+            while values move far, and a small one late, which averages the person's noise
+            instead of following it. 1 (the default) is a constant ``alpha``.
+        alpha_floor: The learning rate the annealed one approaches (ignored when
+            ``alpha_decay`` is 1); below ``alpha``.
     """
 
     alpha: float = 0.2
     epsilon_decay: float = 0.99
     initial_value: float = 0.0
     gamma: float = 1.0
+    epsilon_floor: float = 0.0
+    alpha_decay: float = 1.0
+    alpha_floor: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.epsilon_floor < 1.0:
+            raise ValueError(f"epsilon_floor must be in [0, 1), got {self.epsilon_floor}")
+        if not 0.0 < self.alpha_decay <= 1.0:
+            raise ValueError(f"alpha_decay must be in (0, 1], got {self.alpha_decay}")
+        if self.alpha_decay < 1.0 and not 0.0 <= self.alpha_floor <= self.alpha:
+            raise ValueError(f"alpha_floor must be in [0, alpha={self.alpha}], got {self.alpha_floor}")
 
     def epsilon(self) -> Schedule:
-        """The exploration schedule: from 1 towards 0 by ``epsilon_decay`` per episode."""
-        return Schedule.exponential(start=1.0, end=0.0, decay=self.epsilon_decay)
+        """The exploration schedule: from 1 towards ``epsilon_floor`` by ``epsilon_decay`` per episode."""
+        return Schedule.exponential(start=1.0, end=self.epsilon_floor, decay=self.epsilon_decay)
+
+    def alpha_schedule(self) -> Schedule:
+        """The learning-rate schedule: constant ``alpha``, or annealed towards ``alpha_floor``."""
+        if self.alpha_decay == 1.0:
+            return Schedule.constant(self.alpha)
+        return Schedule.exponential(start=self.alpha, end=self.alpha_floor, decay=self.alpha_decay)
 
     def maxq_hparams(self) -> MaxQHParams:
         """These settings as MAXQ-Q hyper-parameters (3rd level greedy)."""
         eps = self.epsilon()
         return MaxQHParams(
             gamma=self.gamma,
-            alpha=Schedule.constant(self.alpha),
+            alpha=self.alpha_schedule(),
             epsilon_by_level=(eps, eps, eps, Schedule.constant(0.0)),
             initial_value=self.initial_value,
         )
 
     def flat_hparams(self) -> FlatQHParams:
-        """These settings as flat Q-learning hyper-parameters."""
-        return FlatQHParams(gamma=self.gamma, alpha=Schedule.constant(self.alpha), epsilon=self.epsilon(),
+        """These settings as flat Q-learning hyper-parameters (the same schedules as MAXQ's)."""
+        return FlatQHParams(gamma=self.gamma, alpha=self.alpha_schedule(), epsilon=self.epsilon(),
                             initial_value=self.initial_value)
 
     def label(self) -> str:
-        """A short label (``alpha=0.2 decay=0.99``)."""
-        return f"alpha={self.alpha:g} decay={self.epsilon_decay:g} init={self.initial_value:g}"
+        """A short label (``alpha=0.2 decay=0.99 init=0``, and any schedule option set)."""
+        text = f"alpha={self.alpha:g} decay={self.epsilon_decay:g} init={self.initial_value:g}"
+        if self.epsilon_floor:
+            text += f" eps_floor={self.epsilon_floor:g}"
+        if self.alpha_decay != 1.0:
+            text += f" alpha_decay={self.alpha_decay:g} alpha_floor={self.alpha_floor:g}"
+        return text
 
 
-# Chosen by the sweep of ``python -m benchmarks.learning --sweep``, the same grid for both
-# (docs/task-graph.md, "The sweep").
-MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0)
+# Chosen by the sweeps of ``python -m benchmarks.learning --sweep`` (alpha, decay, initial value)
+# and ``--sweep-schedules`` (exploration floor, annealed alpha), the same grids and rule for both
+# learners (docs/task-graph.md, "The sweep").
+MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.02,
+                              alpha_decay=0.9985, alpha_floor=0.025)
 """MAXQ-Q's stage-1 hyper-parameters."""
 MAXQ_STAGE1_EPISODES = 2000
 """MAXQ-Q's stage-1 training budget: the one the sweep chose :data:`MAXQ_STAGE1` for (epsilon
-0.995**2000, about 4e-5, at the end)."""
+0.02 + 0.98 * 0.995**2000, 0.02 to 4 decimals, and alpha 0.025 + 0.075 * 0.9985**2000, about
+0.029, at the end)."""
 REFRESH_EPISODES = 300
 """Episodes of :func:`refresh_root_values` at the end of stage 1."""
 REFRESH_EPSILON = 0.3
@@ -148,7 +188,7 @@ REFRESH_EPSILON = 0.3
 REFRESH_SEED_BASE = 3_000_000
 """The refresh games' environment is seeded with this plus the learner's seed (disjoint from the
 training seeds and from the evaluation games, ``1_000_000 + k`` and ``2_000_000 + k``)."""
-FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0)
+FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02)
 """Flat Q-learning's stage-1 hyper-parameters."""
 
 
@@ -268,8 +308,11 @@ def refresh_root_values(agent: MaxQAgent, seed: int, episodes: int = REFRESH_EPI
     valued 14-16 below Encourage where playing them (and then the policy) is worth 1-3 less.
     Stage 2 compares families by these values, and no relief reward of 10 could overcome such a
     gap. These episodes play the trained policy with the Root exploring at a constant
-    ``epsilon`` (every level below greedy, as on-line), learning with the agent's own
-    learning rate, so that every family's value is that of the policy which follows it.
+    ``epsilon`` (every level below greedy, as on-line), learning at a constant rate, the start
+    of the agent's own learning-rate schedule (its ``alpha``, which is also the on-line stage's
+    default rate): an annealed schedule has fallen to near its floor by the end of stage 1, too
+    small to move values that are 10-15 off in 300 games. So every family's value becomes that
+    of the policy which follows it. For a constant-alpha agent this is its own rate, as before.
 
     Args:
         agent: A trained stage-1 agent; its tables are updated in place.
@@ -282,7 +325,8 @@ def refresh_root_values(agent: MaxQAgent, seed: int, episodes: int = REFRESH_EPI
     """
     greedy = Schedule.constant(0.0)
     levels = (Schedule.constant(epsilon),) + (greedy,) * (len(agent.hparams.epsilon_by_level) - 1)
-    hparams = dataclasses.replace(agent.hparams, epsilon_by_level=levels, epsilon_by_task=())
+    hparams = dataclasses.replace(agent.hparams, epsilon_by_level=levels, epsilon_by_task=(),
+                                  alpha=Schedule.constant(agent.hparams.alpha.start))
     refresher = MaxQAgent(agent.graph, hparams, seed=REFRESH_SEED_BASE + seed)
     refresher.restore(agent.tables, agent.episodes_trained, agent.visits)
     env = make_env()
@@ -483,7 +527,7 @@ def convergence_episode(
 # -- CSV and plot -------------------------------------------------------------------------------
 
 CSV_FIELDS = ("algorithm", "seed", "episode", "eval_return", "eval_undesired", "table_entries", "alpha",
-              "epsilon_decay", "initial_value")
+              "epsilon_decay", "initial_value", "epsilon_floor", "alpha_decay", "alpha_floor")
 
 
 def write_curves_csv(curves: Sequence[Curve], path: Path) -> Path:
@@ -501,7 +545,8 @@ def write_curves_csv(curves: Sequence[Curve], path: Path) -> Path:
         for c in curves:
             for ep, ret, und, ent in zip(c.episodes, c.returns, c.undesired, c.entries):
                 writer.writerow((c.algorithm, c.seed, ep, f"{ret:.3f}", f"{und:.3f}", ent, c.settings.alpha,
-                                 c.settings.epsilon_decay, c.settings.initial_value))
+                                 c.settings.epsilon_decay, c.settings.initial_value, c.settings.epsilon_floor,
+                                 c.settings.alpha_decay, c.settings.alpha_floor))
     return path
 
 
