@@ -488,6 +488,7 @@ class MaxQAgent:
         # graph's functions bound in advance: policy queries and training spend their time here.
         task, entries, allowed, plain = plan
         table, initial = self._tables.c, self._hparams.initial_value
+        shared_key = canonical_state(task.abstract(state)) if plain and not task.child_abstract else None
         best_score = best_value = 0.0
         best_leaf = best_child = None
         for child, sub_terminal, abstract in entries:
@@ -498,7 +499,8 @@ class MaxQAgent:
             evaluated = cache.get(child)
             child_value, leaf, _ = evaluated if evaluated is not None else self._evaluate(child, state, cache, memo)
             if plain:
-                score = child_value + table.get((name, canonical_state(abstract(state)), child), initial)
+                key = shared_key if shared_key is not None else canonical_state(abstract(state))
+                score = child_value + table.get((name, key, child), initial)
             else:
                 score = child_value + self._c_inside(task, state, child)
             if best_child is None or score > best_score:
@@ -635,22 +637,23 @@ class MaxQAgent:
             ``(path, values)``: the node names from the root down to the primitive (the
             decomposition's ``path``), and ``{child: V + C~}`` of the root's applicable children.
         """
-        name = self._graph.root
+        root = self._graph.tasks[self._graph.root]
         cache: dict[str, _Evaluation] = {}
-        path = [name]
+        values: dict[str, float] = {}
+        best: str | None = None
+        for child in self._graph.available_children(root.name, state):
+            sub = self._graph.tasks.get(child)
+            v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache, memo)[0]
+            values[child] = score = v + self._c_inside(root, state, child)
+            if best is None or score > values[best]:  # the root's choice, as _evaluate makes it
+                best = child
+        if best is None:
+            self._available(root, state)  # raises NoApplicableChildError, naming the task
+        path = [root.name, best]
+        name = best
         while name in self._plans:
             name = self._evaluate(name, state, cache, memo)[2]
             path.append(name)
-        root = self._graph.tasks[self._graph.root]
-        values = {}
-        for child in self._graph.available_children(root.name, state):
-            evaluated = cache.get(child)
-            if evaluated is None:
-                sub = self._graph.tasks.get(child)
-                v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache, memo)[0]
-            else:
-                v = evaluated[0]
-            values[child] = v + self._c_inside(root, state, child)
         return tuple(path), values
 
     def _decompose(self, state: Any, name: str, cache: dict[str, _Evaluation],
