@@ -4,7 +4,9 @@ Run ``python -m benchmarks.bus`` (``--quick`` for a smoke run). Measured, with ~
 msgpack messages (envelope included), between this process and child processes:
 
 1. Query round trip: ``ZenohBus.query(echo_queryable("sim"), ...)`` to the ``echo`` queryable
-   of a real :class:`~common.service.Service` in a child process (mesh layout, free ports).
+   of a real :class:`~common.service.Service` in a child process (mesh layout, free ports),
+   which answers it inline (on the callback thread, the loop being idle); and the same to
+   ``echo_queued``, an ordinary queryable answered on the service's loop thread.
 2. The same with bare zenoh-python: ``session.get`` to a plain queryable in another child that
    answers the same msgpack bytes. Three server forms: a callback queryable replying in the
    callback, a channel queryable iterated by a thread (both idiomatic; the faster is the
