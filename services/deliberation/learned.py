@@ -569,32 +569,38 @@ def _rounded(values: dict[str, float]) -> dict[str, float]:
     return {c: round(v, 3) for c, v in values.items()}
 
 
+_NAMED = {  # variable -> (its names -> index, default)
+    "last_robot": ({name: i for i, name in enumerate([p.name for p in PRIMITIVES] + ["start"])}, "start"),
+    "human_act": ({name: i for i, name in enumerate(HUMAN_ACTS)}, "none"),
+    "user_state": ({name: i for i, name in enumerate(USER_STATES)}, "neutral"),
+}
+_COUNTS = {"face_up": 2, "match": 1, "answer_known": 1}  # variable -> largest value (default 0)
+_KNOWN = frozenset(OBS_FIELDS)
+
+
 def parse_state(state: dict[str, Any]) -> tuple[int, ...]:
     """An observation from named variables (see :class:`common.messages.deliberation.PolicyRequest`).
 
     Raises:
         ValueError: naming the variable and the values it may take.
     """
-    unknown = set(state) - set(OBS_FIELDS)
-    if unknown:
+    if not _KNOWN.issuperset(state):
+        unknown = set(state) - _KNOWN
         raise ValueError(f"unknown state variables {sorted(unknown)}; known: {list(OBS_FIELDS)}")
 
-    def pick(name: str, names: tuple[str, ...] | None, default: Any, top: int = 0) -> int:
+    def named(name: str) -> int:
+        index, default = _NAMED[name]
         raw = state.get(name, default)
-        if names is not None:
-            if raw not in names:
-                raise ValueError(f"{name} must be one of {list(names)}, not {raw!r}")
-            return names.index(raw)
-        if not isinstance(raw, int) or isinstance(raw, bool) or not 0 <= raw <= top:
-            raise ValueError(f"{name} must be an integer 0..{top}, not {raw!r}")
+        try:
+            return index[raw]
+        except (KeyError, TypeError):  # TypeError: an unhashable value
+            raise ValueError(f"{name} must be one of {list(index)}, not {raw!r}") from None
+
+    def count(name: str) -> int:
+        raw = state.get(name, 0)
+        if type(raw) is not int or not 0 <= raw <= _COUNTS[name]:
+            raise ValueError(f"{name} must be an integer 0..{_COUNTS[name]}, not {raw!r}")
         return raw
 
-    last = tuple(p.name for p in PRIMITIVES) + ("start",)
-    return (
-        pick("last_robot", last, "start"),
-        pick("human_act", HUMAN_ACTS, "none"),
-        pick("face_up", None, 0, 2),
-        pick("match", None, 0, 1),
-        pick("answer_known", None, 0, 1),
-        pick("user_state", USER_STATES, "neutral"),
-    )
+    return (named("last_robot"), named("human_act"), count("face_up"), count("match"), count("answer_known"),
+            named("user_state"))

@@ -188,3 +188,9 @@ def test_a_described_state_is_parsed_or_refused_by_name() -> None:
         parse_state({"user_state": "grumpy"})
     with pytest.raises(ValueError, match="unknown state variables"):
         parse_state({"mood": 1})
+    assert parse_state({"last_robot": "celebrate_match", "human_act": "flip", "face_up": 2, "match": 1,
+                        "answer_known": 1, "user_state": "stressed"}) == (0, 1, 2, 1, 1, 3)
+    for name, bad in (("face_up", True), ("match", 1.0), ("answer_known", -1), ("human_act", 1),
+                      ("last_robot", ["start"]), ("user_state", None)):
+        with pytest.raises(ValueError, match=name):
+            parse_state({name: bad})
