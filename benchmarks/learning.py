@@ -479,13 +479,20 @@ def sweep_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
         for alpha in SWEEP_ALPHAS:
             for decay in SWEEP_DECAYS:
                 for init in SWEEP_INITS:
-                    s = LearnerSettings(alpha=alpha, epsilon_decay=decay, initial_value=init)
-                    if decay**episodes > MAX_FINAL_EPSILON:
-                        skipped.append({"algorithm": algorithm, **asdict(s),
-                                        "final_epsilon": round(decay**episodes, 3)})
-                    else:
-                        grid.append((algorithm, s))
+                    _admit(algorithm, LearnerSettings(alpha=alpha, epsilon_decay=decay, initial_value=init),
+                           episodes, grid, skipped)
     return grid, skipped
+
+
+def _admit(algorithm: Algorithm, s: LearnerSettings, episodes: int,
+           grid: list[tuple[Algorithm, LearnerSettings]], skipped: list[dict[str, Any]]) -> None:
+    """The epsilon rule, the same for both learners and both sweeps: a configuration whose
+    epsilon's decaying part is still above ``MAX_FINAL_EPSILON`` at the end of the budget is
+    skipped (and listed); the others join the grid."""
+    if s.epsilon_decay**episodes > MAX_FINAL_EPSILON:
+        skipped.append({"algorithm": algorithm, **asdict(s), "final_epsilon": round(s.epsilon_decay**episodes, 3)})
+    else:
+        grid.append((algorithm, s))
 
 
 def alpha_decay_for(episodes: int) -> float:
@@ -512,12 +519,8 @@ def schedule_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
                     options: dict[str, float] = {"epsilon_floor": floor}
                     if share is not None:
                         options |= {"alpha_decay": alpha_decay_for(episodes), "alpha_floor": alpha * share}
-                    s = LearnerSettings(alpha=alpha, epsilon_decay=decay, initial_value=init, **options)
-                    if decay**episodes > MAX_FINAL_EPSILON:
-                        skipped.append({"algorithm": algorithm, **asdict(s),
-                                        "final_epsilon": round(decay**episodes, 3)})
-                    else:
-                        grid.append((algorithm, s))
+                    _admit(algorithm, LearnerSettings(alpha=alpha, epsilon_decay=decay, initial_value=init, **options),
+                           episodes, grid, skipped)
     return grid, skipped
 
 
