@@ -76,6 +76,10 @@ class Inbox:
     an unprocessed older one (sensor streams), so a slow handler never builds a backlog there.
     Built on ``queue.SimpleQueue`` (a C queue) because a Condition-based queue doubled the
     latency of a query (measured in benchmarks/bus.py).
+
+    The consumer calls :meth:`settle` once it has handled an item it got; :attr:`pending`
+    (items put and not yet settled, the one being handled included) then tells whether anything
+    that arrived earlier is still waiting, which an inline answer must not overtake.
     """
 
     def __init__(self) -> None:
@@ -83,19 +87,36 @@ class Inbox:
         self._lock = threading.Lock()
         self._latest: dict[str, InboxItem] = {}
         self.replaced = 0
+        self._arrived = 0  # items to handle (a replaced keep-latest sample does not add one)
+        self._settled = 0
 
     def put(self, item: InboxItem, keep_latest: bool = False) -> None:
         """Add an item (never blocks for long: safe from a Zenoh callback)."""
         if keep_latest:
             with self._lock:
                 fresh = item.key not in self._latest
-                if not fresh:
+                if fresh:
+                    self._arrived += 1
+                else:
                     self.replaced += 1
                 self._latest[item.key] = item
             if fresh:
                 self._q.put(InboxItem("latest", item.key))
         else:
+            with self._lock:
+                self._arrived += 1
             self._q.put(item)
+
+    def settle(self) -> None:
+        """The consumer has handled an item it got from :meth:`get`."""
+        with self._lock:
+            self._settled += 1
+
+    @property
+    def pending(self) -> int:
+        """Items put and not yet settled (queued, or being handled)."""
+        with self._lock:
+            return self._arrived - self._settled
 
     def get(self, timeout: float | None) -> InboxItem | None:
         """The next item, or None after ``timeout`` seconds (None = wait forever)."""

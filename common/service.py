@@ -69,11 +69,12 @@ def serve(queryable: Queryable, *, inline: bool = False) -> Callable[[Callable[.
 
     Args:
         queryable: The queryable served.
-        inline: Answer on Zenoh's callback thread when the loop is idle, saving the hop to the
-            loop thread (about a fifth of a query's round trip). Handlers still run one at a
-            time: an inline answer holds the same lock as the loop, and a query that arrives
-            while the loop is busy is queued as usual. Only for quick handlers that neither
-            publish nor query (an inline handler must not call Zenoh other than to reply).
+        inline: Answer on Zenoh's callback thread when the loop is idle and nothing that
+            arrived earlier is waiting, saving the hop to the loop thread. Handlers still run
+            one at a time (an inline answer holds the same lock as the loop), and a query that
+            arrives while the loop is busy, or behind queued items, is queued as usual. Only for
+            quick handlers that neither publish, query nor set timers (an inline handler may
+            run on a Zenoh thread, and must not call Zenoh other than to reply).
     """
 
     def mark(fn: Callable[..., Message]) -> Callable[..., Message]:
@@ -166,6 +167,7 @@ class Service:
         # Held while anything runs a handler, a timer or a lifecycle hook: the loop thread, or
         # a Zenoh thread answering an inline query. So handlers run one at a time either way.
         self._handling = threading.RLock()
+        self._inline_ok = False  # from the end of a successful start until stop begins
         self._started_ns = 0
         self._log_counts: Counter[str] = Counter()
 
@@ -286,6 +288,7 @@ class Service:
             # Unlike a handler's, a start-up failure (a store that will not open) is fatal: the
             # process exits with the error rather than serve without what it needs.
             self.on_start()
+            self._inline_ok = True
 
     def request_stop(self) -> None:
         """Ask the loop to stop (thread- and signal-safe)."""
@@ -297,6 +300,7 @@ class Service:
         if self.state == "stopped":
             return
         self.state = "stopping"
+        self._inline_ok = False
         with self._handling:
             self._safe(self.on_stop)
         if self.bus is not None:
@@ -328,15 +332,19 @@ class Service:
         item = self._inbox.get(timeout)
         if item is not None:
             with self._handling:
-                self._dispatch(item)
+                try:
+                    self._dispatch(item)
+                finally:
+                    self._inbox.settle()
 
     def _answer_inline(self, item: InboxItem) -> bool:
-        """Answer an inline queryable's query on the calling (Zenoh) thread if nothing else is
-        being handled; False to have it queued instead (the loop is busy, or not running)."""
-        if self.state != "active" or not self._handling.acquire(blocking=False):
+        """Answer an inline queryable's query on the calling (Zenoh) thread if nothing is being
+        handled and nothing that arrived before it is waiting; False to have it queued instead
+        (so it never overtakes a sample or query already in the inbox)."""
+        if not self._inline_ok or not self._handling.acquire(blocking=False):
             return False
         try:
-            if self.state != "active":
+            if not self._inline_ok or self._inbox.pending:
                 return False
             self.counters["queries_inline"] += 1
             self._on_query(item)

@@ -411,10 +411,21 @@ class MaxQPolicy:
     def forget(self, user_id: str) -> None:
         """Drop a person's in-memory values (after a reset or delete)."""
         self._cache.pop(user_id, None)
+        self._bump(user_id)
+
+    def _bump(self, user_id: str | None) -> None:
+        """A new version of the person's values: the answers and memos of the old one are dropped."""
         self._versions[user_id] = self._versions.get(user_id, 0) + 1
 
     def cached_agent(self, user_id: str) -> PersonAgent | None:
-        """The person's agent if it is in memory (it is always current: this process is the only writer)."""
+        """The person's agent if it is in memory (it is always current: this process is the only writer).
+
+        The agent of a game in progress comes first: the cache may have evicted it meanwhile,
+        and a copy loaded from the store would not follow the game's learning.
+        """
+        for person in self._active.values():
+            if person.user_id == user_id:
+                return person.agent
         agent = self._cache.get(user_id)
         if agent is not None:
             self._cache.move_to_end(user_id)
@@ -432,6 +443,7 @@ class MaxQPolicy:
         if person is None or person.controller is None or person.controller.done:
             return []
         if person.controller.awaiting_outcome:
+            self._bump(person.user_id)  # before the tables change: no cached answer outlives them
             person.controller.observe(self._cost(person), person.last_obs,
                                       completed, not completed)
         return self._updates(person)
@@ -444,6 +456,7 @@ class MaxQPolicy:
         obs = self.observation(s, person.last_primitive)
         stressed = s.user_state == "stressed"
         learn = self.settings.online
+        self._bump(person.user_id)  # before the tables change: no cached answer outlives them
         reward = None
         if person.controller is None or person.controller.done:
             person.controller = person.agent.start(obs, mode="recursive", learn=learn, explore=False)
@@ -493,7 +506,7 @@ class MaxQPolicy:
         return self.stage1.tables.v.get((prim.name, prim.key(person.controller.state)), -1.0)
 
     def _updates(self, person: _Person) -> list[Update]:
-        self._versions[person.user_id] = self._versions.get(person.user_id, 0) + 1
+        self._bump(person.user_id)
         t = person.agent.tables
         out: list[Update] = []
         for name, table in (("v", t.v), ("c", t.c), ("ci", t.c_inside)):
@@ -541,7 +554,7 @@ class MaxQPolicy:
         policy, which bumps their version, so neither is ever stale.
         """
         obs = state if isinstance(state, tuple) else parse_state(state)
-        version = (id(agent), user_id, self._versions.get(user_id, 0))
+        version = (agent.serial, user_id, self._versions.get(user_id, 0))
         key = (*version, obs)
         hit = self._explained.get(key)
         if hit is not None:

@@ -156,3 +156,36 @@ def test_inline_and_loop_handlers_never_overlap(running) -> None:
     assert svc.overlaps == 0
     assert svc.counters["queries_inline"] > 0  # some were answered inline ...
     assert "loop" in svc.threads and len(svc.threads) > 1  # ... and some on the loop
+
+
+def test_an_inline_query_never_overtakes_what_arrived_before_it() -> None:
+    """Samples already in the inbox are handled before a later inline query is answered."""
+    base = free_base_port(HOST)
+    net = NetworkSettings(host=HOST, base_port=base)
+    svc = Probe(ServiceConfig(common=CommonSettings(robot=ROBOT, log_level="WARNING"), network=net))
+    svc.start()  # the loop is driven by hand below: nothing is handled until then
+    try:
+        with ZenohBus("deliberation", net.for_service("deliberation")) as bus:
+            pub = bus.publisher(topics.DELIB_DECISION, ROBOT)
+            samples = 0
+            wait_on(threading.Condition(), lambda: svc._inbox.pending > 0 or pub.put(_decision("t")),
+                    TIMEOUT, "the service to hear the publisher")
+            for _ in range(19):
+                pub.put(_decision("t"))
+            wait_on(threading.Condition(), lambda: len(svc._inbox) >= 20, TIMEOUT, "20 samples queued")
+            samples = len(svc._inbox)
+            answers: list[int] = []
+            asker = threading.Thread(target=lambda: answers.append(
+                bus.query(echo_queryable("sim"), ROBOT, Echo(n=svc.handled), timeout=TIMEOUT).n))
+            asker.start()
+            wait_on(threading.Condition(), lambda: answers or len(svc._inbox) == samples + 1, TIMEOUT,
+                    "the query to be answered or queued")
+            assert answers == []  # queued behind the samples, not answered ahead of them
+            while asker.is_alive():
+                svc.run_once(0.1)
+            asker.join(TIMEOUT)
+            assert svc.handled == samples + 1  # every sample, then the query
+            assert svc.counters[f"received.{topics.DELIB_DECISION.stream}"] == samples
+            assert svc.counters["queries_inline"] == 0
+    finally:
+        svc.stop()

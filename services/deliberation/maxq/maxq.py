@@ -42,6 +42,7 @@ until it ends; recursively-optimal execution); ``mode="hierarchical_greedy"`` re
 
 from __future__ import annotations
 
+import itertools
 import operator
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -250,6 +251,9 @@ class _Frame:
     trace: list[tuple[Any, float]] = field(default_factory=list)
 
 
+_SERIALS = itertools.count(1)
+
+
 def _no_items(state: Any) -> tuple:
     return ()
 
@@ -294,6 +298,7 @@ class MaxQAgent:
                 f"epsilon_by_task names unknown tasks {unknown}; tasks are {sorted(graph.tasks)}"
             )
         self._seed = int(np.random.SeedSequence().entropy) if seed is None else int(seed)
+        self.serial = next(_SERIALS)  # this agent's number in the process: unlike id(), never reused
         self._rng = np.random.default_rng(self._seed)
         self._tables = MaxQTables()
         self._episodes = 0
