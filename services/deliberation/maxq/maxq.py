@@ -646,10 +646,23 @@ class MaxQAgent:
         cache: dict[str, _Evaluation] = {}
         values: dict[str, float] = {}
         best: str | None = None
+        # With one abstraction for every child and no pseudo-reward, C~ is C (plus any bonus)
+        # under one key: computed once rather than per child.
+        shared = (root.pseudo_reward is None and not root.child_abstract
+                  and type(self)._c_inside is MaxQAgent._c_inside)
+        if shared:
+            key, table, initial = canonical_state(root.abstract(state)), self._tables.c, self._hparams.initial_value
+            bonus = root.name in self._bonus_tasks
         for child in self._graph.available_children(root.name, state):
             sub = self._graph.tasks.get(child)
             v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache, memo)[0]
-            values[child] = score = v + self._c_inside(root, state, child)
+            if shared:
+                completion = table.get((root.name, key, child), initial)
+                if bonus:
+                    completion += self.choice_bonus(root.name, state, child)
+            else:
+                completion = self._c_inside(root, state, child)
+            values[child] = score = v + completion
             if best is None or score > values[best]:  # the root's choice, as _evaluate makes it
                 best = child
         if best is None:
