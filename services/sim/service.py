@@ -27,6 +27,8 @@ class SimService(Service):
     name = "sim"
     config_class = SimConfig
     outputs = (topics.SIM_BOARD, topics.SIM_ACTS, topics.SIM_HEART_RATE, topics.SIM_TRUTH)
+    watches = ("vision", "speech")
+    """The services that see the board: shown it again whenever one (re)appears."""
 
     config: SimConfig
 
@@ -134,6 +136,13 @@ class SimService(Service):
     def _hand_away(self) -> None:
         self.occluded = []
         self._publish_board()
+
+    def on_peer(self, service: str, alive: bool) -> None:
+        """A camera sees the table all the time: a vision (or speech) process that has just
+        (re)started is shown the board at once, not at its next change (a finished game's board
+        never changes again, so a vision restarted late in a game would never see it end)."""
+        if alive:
+            self._publish_board()
 
     def _publish_board(self) -> None:
         self.publish(
