@@ -542,7 +542,7 @@ class MaxQPolicy:
         For a person who reads stressed these include their relief values (see
         :class:`PersonAgent`); otherwise they are ``Q(Root, s, family)``.
         """
-        return _rounded(agent.explain(obs)[1])
+        return _rounded(agent.choice(obs)[1])
 
     def explain(self, agent: MaxQAgent, state: dict[str, Any] | tuple[int, ...],
                 user_id: str | None = None) -> dict[str, Any]:

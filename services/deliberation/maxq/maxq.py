@@ -309,7 +309,7 @@ class MaxQAgent:
         # Per task: its children with their termination predicates and abstractions bound, and
         # whether C~ is plain C there (no pseudo-reward, no choice bonus; a subclass that
         # overrides _c_inside itself gets the general path everywhere).
-        inside_is_outside = type(self)._c_inside is MaxQAgent._c_inside
+        self._inside_is_outside = inside_is_outside = type(self)._c_inside is MaxQAgent._c_inside
         self._bonus_tasks = bonus_tasks = frozenset(self.choice_bonus_tasks)
         self._plans: dict[str, tuple[Task, tuple[tuple[str, Any, Any], ...], Any, bool]] = {
             name: (
@@ -648,8 +648,7 @@ class MaxQAgent:
         best: str | None = None
         # With one abstraction for every child and no pseudo-reward, C~ is C (plus any bonus)
         # under one key: computed once rather than per child.
-        shared = (root.pseudo_reward is None and not root.child_abstract
-                  and type(self)._c_inside is MaxQAgent._c_inside)
+        shared = root.pseudo_reward is None and not root.child_abstract and self._inside_is_outside
         if shared:
             key, table, initial = canonical_state(root.abstract(state)), self._tables.c, self._hparams.initial_value
             bonus = root.name in self._bonus_tasks
