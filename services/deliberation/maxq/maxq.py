@@ -241,6 +241,7 @@ class Decomposition:
 
 # EvaluateMaxNode result: (value, leaf primitive, greedy child).
 _Evaluation = tuple[float, str, str]
+_PATH = object()  # marks a memoised greedy path (MaxQAgent.choice), apart from memoised values
 
 
 @dataclass
@@ -646,15 +647,23 @@ class MaxQAgent:
         cache: dict[str, _Evaluation] = {}
         values: dict[str, float] = {}
         best: str | None = None
+        best_key: tuple | None = None
         # With one abstraction for every child and no pseudo-reward, C~ is C (plus any bonus)
         # under one key: computed once rather than per child.
         shared = root.pseudo_reward is None and not root.child_abstract and self._inside_is_outside
         if shared:
             key, table, initial = canonical_state(root.abstract(state)), self._tables.c, self._hparams.initial_value
             bonus = root.name in self._bonus_tasks
-        for child in self._graph.available_children(root.name, state):
-            sub = self._graph.tasks.get(child)
-            v = 0.0 if sub is not None and sub.is_terminal(state) else self._evaluate(child, state, cache, memo)[0]
+        _, entries, allowed, _ = self._plans[root.name]
+        for child, sub_terminal, _ in entries:  # the root's available children, in order
+            if sub_terminal is not None and sub_terminal(state):
+                continue
+            if allowed is not None and not allowed(state, child):
+                continue
+            items = self._memo_items.get(child) if memo is not None else None
+            memo_key = (child, items(state)) if items is not None else None
+            evaluated = memo.get(memo_key) if memo_key is not None else None
+            v = (evaluated if evaluated is not None else self._evaluate(child, state, cache, memo))[0]
             if shared:
                 completion = table.get((root.name, key, child), initial)
                 if bonus:
@@ -663,15 +672,22 @@ class MaxQAgent:
                 completion = self._c_inside(root, state, child)
             values[child] = score = v + completion
             if best is None or score > values[best]:  # the root's choice, as _evaluate makes it
-                best = child
+                best, best_key = child, memo_key
         if best is None:
             self._available(root, state)  # raises NoApplicableChildError, naming the task
-        path = [root.name, best]
-        name = best
-        while name in self._plans:
-            name = self._evaluate(name, state, cache, memo)[2]
-            path.append(name)
-        return tuple(path), values
+        # The greedy path below a memoised task depends only on what its subtree reads, so it is
+        # memoised with the task's value (under a key no task's value uses).
+        tail = memo.get((_PATH, best_key)) if best_key is not None else None
+        if tail is None:
+            below = []
+            name = best
+            while name in self._plans:
+                name = self._evaluate(name, state, cache, memo)[2]
+                below.append(name)
+            tail = tuple(below)
+            if best_key is not None:
+                memo[(_PATH, best_key)] = tail
+        return (root.name, best, *tail), values
 
     def _decompose(self, state: Any, name: str, cache: dict[str, _Evaluation],
                    memo: dict[Any, _Evaluation] | None = None) -> Decomposition:
