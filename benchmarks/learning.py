@@ -2,8 +2,9 @@
 
 Run ``python -m benchmarks.learning`` (``--quick`` for a smoke run, ``--jobs N`` worker
 processes, 2 by default; ``--sweep`` for the hyper-parameter sweep the presets come from,
-``--sweep-schedules`` for the schedule options swept on top of it;
-``--throughput`` for training steps/s alone, to be run when the machine is quiet).
+``--sweep-schedules`` for the schedule options swept on top of it, ``--sweep-discount`` for the
+discount swept on top of those; ``--throughput`` for training steps/s alone, to be run when the
+machine is quiet).
 
 What it measures, over several learner seeds (``docs/task-graph.md`` "Convergence" defines
 the terms):
@@ -46,6 +47,13 @@ construction for both learners; the floor-0, constant-alpha configurations are t
 their figures equal the full sweep's (every run is deterministic from its seed). The bases go
 to pass 2 as well as the pass-1 best (``incumbents``): a schedule option must beat them over both
 tuning seeds, not on seed 100 alone.
+
+The discount sweep (``--sweep-discount``, also with ``--learner``) tunes the discount per second of
+interaction (``LearnerSettings.gamma``, SMDP discounting by each interaction's duration) the same
+way: each learner's ``DISCOUNT_BASES`` (its choice of the schedules sweep and its other finalists
+there, all undiscounted) x ``DISCOUNT_GAMMAS``, with the same passes, seeds, games, budgets, epsilon rule
+and choice, and the bases as incumbents. Every curve, here as everywhere, is the *undiscounted*
+game return: the discount changes what the learners learn, not what they are measured by.
 
 The last line printed is one JSON object with every figure.
 """
@@ -114,6 +122,32 @@ SCHEDULE_ALPHA_FLOORS: tuple[float | None, ...] = (None, 0.25, 0.0)
 """Learning-rate options: None is a constant alpha; a number anneals alpha towards that share of
 it, with the excess over the floor falling to ``MAX_FINAL_EPSILON`` of its start by the end of
 the learner's budget (:func:`alpha_decay_for`): the same rule for both learners."""
+
+# The discount sweep (``--sweep-discount``): each learner's choice of the schedules sweep (its
+# preset then) and its other finalists there (docs/task-graph.md, "The schedules sweep"; all
+# undiscounted) crossed with the discount per second. Interactions last 3-25 s (about 7 s
+# typically), so 0.98 per second is about 0.87 per interaction.
+DISCOUNT_BASES: dict[str, tuple[LearnerSettings, ...]] = {
+    "maxq": (
+        LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.02, alpha_decay=0.9985,
+                        alpha_floor=0.025),
+        LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0),
+        LearnerSettings(alpha=0.1, epsilon_decay=0.98, initial_value=1.0),
+        LearnerSettings(alpha=0.05, epsilon_decay=0.995, initial_value=0.0),
+        LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.05, alpha_decay=0.9985,
+                        alpha_floor=0.0),
+    ),
+    "flat": (
+        LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02),
+        LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.05),
+        LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0),
+        LearnerSettings(alpha=0.0125, epsilon_decay=0.999, initial_value=1.0, alpha_decay=0.99985, alpha_floor=0.0),
+        LearnerSettings(alpha=0.0125, epsilon_decay=0.999, initial_value=1.0),
+        LearnerSettings(alpha=0.025, epsilon_decay=0.998, initial_value=0.0),
+    ),
+}
+DISCOUNT_GAMMAS = (1.0, 0.995, 0.99, 0.98, 0.95)
+"""Discounts per second of interaction (``LearnerSettings.gamma``); 1 is the undiscounted game."""
 
 
 @dataclass(frozen=True)
@@ -438,6 +472,8 @@ def _settings(s: dict[str, Any]) -> str:
         text += f", epsilon floor {s['epsilon_floor']:g}"
     if s["alpha_decay"] != 1.0:
         text += f", alpha {_alpha_schedule(s)}"
+    if s["gamma"] != 1.0:
+        text += f", gamma {s['gamma']:g}/s"
     return text
 
 
@@ -524,6 +560,23 @@ def schedule_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
     return grid, skipped
 
 
+def discount_bases(algorithm: Algorithm) -> list[LearnerSettings]:
+    """``algorithm``'s ``DISCOUNT_BASES`` (undiscounted): the discount sweep's incumbents."""
+    return list(DISCOUNT_BASES[algorithm])
+
+
+def discount_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
+                  ) -> tuple[list[tuple[Algorithm, LearnerSettings]], list[dict[str, Any]]]:
+    """The discount sweep's configurations: each learner's ``DISCOUNT_BASES`` x ``DISCOUNT_GAMMAS``
+    (the gamma-1 ones are the bases themselves), admitted by the same epsilon rule."""
+    grid, skipped = [], []
+    for algorithm in learners:
+        for base in discount_bases(algorithm):
+            for gamma in DISCOUNT_GAMMAS:
+                _admit(algorithm, replace(base, gamma=gamma), plan.episodes(algorithm), grid, skipped)
+    return grid, skipped
+
+
 def summarise_configs(results: Sequence[RunResult], algorithm: Algorithm) -> list[dict[str, Any]]:
     """One row per configuration of ``algorithm``: mean final return over its seeds and more."""
     rows: dict[LearnerSettings, list[Curve]] = {}
@@ -599,12 +652,13 @@ def render_sweep(result: dict[str, Any], console: Console) -> None:
         if part is None:
             continue
         for name, rows in (("pass 1", part["pass1"]), ("finalists", part["finalists"])):
-            t = Table("alpha", "decay", "init", "eps floor", "alpha schedule", "final return",
+            t = Table("alpha", "decay", "init", "eps floor", "alpha schedule", "gamma/s", "final return",
                       "episodes to converge", "per seed", "entries", title=f"sweep {name}: {algorithm}")
             for row in rows:
                 mark = " *" if name == "finalists" and row == part["chosen"] else ""
                 t.add_row(f"{row['alpha']:g}", f"{row['epsilon_decay']:g}", f"{row['initial_value']:g}",
-                          f"{row['epsilon_floor']:g}", _alpha_schedule(row), f"{row['final_return']:.1f}{mark}",
+                          f"{row['epsilon_floor']:g}", _alpha_schedule(row), f"{row['gamma']:g}",
+                          f"{row['final_return']:.1f}{mark}",
                           _fmt(row["episodes_to_converge"]),
                           _list(row["per_seed_converge"]), str(row["table_entries"]))
             console.print(t)
@@ -642,11 +696,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--sweep-schedules", action="store_true",
                     help="Sweep the schedule options (exploration floor, annealed alpha) over each learner's "
                          "best configurations of the --sweep grid")
+    ap.add_argument("--sweep-discount", action="store_true",
+                    help="Sweep the discount per second over each learner's schedules-sweep finalists")
     ap.add_argument("--throughput", action="store_true", help="Only measure training steps/s (run it when quiet)")
     ap.add_argument("--jobs", type=int, help="Worker processes (default: 2, or 1 on a 1-CPU machine)")
     ap.add_argument("--seeds", type=int, help="Number of reported seeds (from 0)")
     ap.add_argument("--learner", choices=("maxq", "flat", "both"), default="both",
-                    help="With --sweep: sweep this learner only (default: both)")
+                    help="With a sweep: sweep this learner only (default: both)")
     return ap.parse_args(argv)
 
 
@@ -669,21 +725,29 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     pool = multiprocessing.get_context("fork").Pool(plan.jobs) if plan.jobs > 1 else None
     on_fire = pool.terminate if pool is not None else (lambda: None)
-    sweeping = args.sweep or args.sweep_schedules
+    sweeping = args.sweep or args.sweep_schedules or args.sweep_discount
     watchdog = start_watchdog(plan.budget_s * (6 if sweeping else 1), on_fire, BENCHMARK)
     try:
         if sweeping:
             learners: tuple[Algorithm, ...] = ("maxq", "flat") if args.learner == "both" else (args.learner,)
-            if args.sweep_schedules:
+            grid: dict[str, Any]
+            if args.sweep_discount:
+                result = sweep(plan, pool, log, learners, discount_grid, discount_bases)
+                grid = {"bases": {a: [asdict(s) for s in discount_bases(a)] for a in learners},
+                        "gamma_per_s": DISCOUNT_GAMMAS}
+                kind = "-discount"
+            elif args.sweep_schedules:
                 result = sweep(plan, pool, log, learners, schedule_grid, schedule_bases)
-                grid: dict[str, Any] = {"bases": SCHEDULE_BASES, "epsilon_floor": SCHEDULE_EPSILON_FLOORS,
-                                        "alpha_floor_share": SCHEDULE_ALPHA_FLOORS,
-                                        "alpha_decay": {a: alpha_decay_for(plan.episodes(a)) for a in learners}}
+                grid = {"bases": SCHEDULE_BASES, "epsilon_floor": SCHEDULE_EPSILON_FLOORS,
+                        "alpha_floor_share": SCHEDULE_ALPHA_FLOORS,
+                        "alpha_decay": {a: alpha_decay_for(plan.episodes(a)) for a in learners}}
+                kind = "-schedules"
             else:
                 result = sweep(plan, pool, log, learners)
                 grid = {"alpha": SWEEP_ALPHAS, "epsilon_decay": SWEEP_DECAYS, "initial_value": SWEEP_INITS}
+                kind = ""
             render_sweep(result, Console())
-            out = {"benchmark": f"{BENCHMARK}-sweep{'-schedules' if args.sweep_schedules else ''}",
+            out = {"benchmark": f"{BENCHMARK}-sweep{kind}",
                    "grid": grid,
                    "tuning_seeds": SWEEP_SEEDS, "tuning_eval_seed_base": SWEEP_EVAL_BASE,
                    "tolerance": SWEEP_TOLERANCE, **result, "plan": asdict(plan.for_sweep()), "machine": info,

@@ -76,6 +76,9 @@ class LearnedPolicySettings(Section):
         stage1_epsilon_floor: Stage-1 exploration floor (``LearnerSettings.epsilon_floor``).
         stage1_alpha_decay: Stage-1 per-episode factor of the annealed learning rate (1: constant).
         stage1_alpha_floor: Stage-1 learning rate the annealed one approaches.
+        stage1_gamma: Stage-1 discount per second of interaction (``LearnerSettings.gamma``);
+            a person's values (stage 2) are learned with the discount of the stage-1 policy
+            they start from.
         online: Learn on-line, per person (stage 2).
         explore_epsilon: Exploration of levels 0-2 while the person is stressed (else greedy).
         alpha: Stage-2 learning rate of the person's task values (the MAXQ tables); the task
@@ -113,6 +116,7 @@ class LearnedPolicySettings(Section):
     stage1_epsilon_floor: float = Field(default=MAXQ_STAGE1.epsilon_floor, ge=0, lt=1)
     stage1_alpha_decay: float = Field(default=MAXQ_STAGE1.alpha_decay, gt=0, le=1)
     stage1_alpha_floor: float = Field(default=MAXQ_STAGE1.alpha_floor, ge=0, le=1)
+    stage1_gamma: float = Field(default=MAXQ_STAGE1.gamma, gt=0, le=1)
     online: bool = True
     explore_epsilon: float = Field(default=0.3, ge=0, le=1)
     alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
@@ -126,7 +130,8 @@ class LearnedPolicySettings(Section):
         """The stage-1 hyper-parameters as the training module's :class:`LearnerSettings`."""
         return LearnerSettings(alpha=self.stage1_alpha, epsilon_decay=self.stage1_epsilon_decay,
                                initial_value=self.stage1_initial_value, epsilon_floor=self.stage1_epsilon_floor,
-                               alpha_decay=self.stage1_alpha_decay, alpha_floor=self.stage1_alpha_floor)
+                               alpha_decay=self.stage1_alpha_decay, alpha_floor=self.stage1_alpha_floor,
+                               gamma=self.stage1_gamma)
 
 
 def stage1_hparams(settings: LearnedPolicySettings) -> MaxQHParams:
@@ -134,7 +139,8 @@ def stage1_hparams(settings: LearnedPolicySettings) -> MaxQHParams:
     return settings.stage1_learner().maxq_hparams()
 
 
-def stage2_hparams(settings: LearnedPolicySettings, initial_value: float | None = None) -> MaxQHParams:
+def stage2_hparams(settings: LearnedPolicySettings, initial_value: float | None = None,
+                   gamma: float | None = None) -> MaxQHParams:
     """Hyper-parameters of the on-line stage: constant exploration, applied only when stressed.
 
     Args:
@@ -142,11 +148,13 @@ def stage2_hparams(settings: LearnedPolicySettings, initial_value: float | None 
         initial_value: The stage-1 policy's value of an entry never updated (default: the
             configured stage-1 one); a person's values must read the same as stage 1's until
             they change, or their first game would not start from stage 1's policy.
+        gamma: The stage-1 policy's discount (default: the configured stage-1 one): a person's
+            values go on from stage 1's, so they are learned with the same discount.
     """
     eps = Schedule.constant(settings.explore_epsilon)
     init = settings.stage1_initial_value if initial_value is None else initial_value
     return MaxQHParams(alpha=Schedule.constant(settings.alpha), epsilon_by_level=(eps, eps, eps, Schedule.constant(0.0)),
-                       initial_value=init)
+                       initial_value=init, gamma=settings.stage1_gamma if gamma is None else gamma)
 
 
 def train_stage1(settings: LearnedPolicySettings, seed: int, episodes: int | None = None,
@@ -398,7 +406,8 @@ class MaxQPolicy:
             else:
                 target = tables.c if e.table == "c" else tables.c_inside
                 dict.__setitem__(target, (e.node, key, e.child), e.value)
-        agent = PersonAgent(self.graph, stage2_hparams(self.settings, self.stage1.hparams.initial_value),
+        agent = PersonAgent(self.graph, stage2_hparams(self.settings, self.stage1.hparams.initial_value,
+                                                         self.stage1.hparams.gamma),
                             seed=self.seed, relief_prior=self.settings.relief_reward, relief=relief,
                             relief_n=relief_n)
         agent.restore(tables, self.stage1.episodes_trained, dict(self.stage1.visits))

@@ -105,8 +105,10 @@ class LearnerSettings:
         epsilon_decay: Per-episode factor of the exponential epsilon schedule, which starts
             at 1 (MAXQ: at the Root, 1st and 2nd level; the 3rd level is greedy, paper §6.5).
         initial_value: Value of every table entry not yet updated (both learners).
-        gamma: Discount per second of interaction (SMDP durations from the env); 1 is the
-            paper's undiscounted "cost of finishing the game".
+        gamma: Discount per second of interaction (SMDP durations from the env: a step of d
+            seconds discounts what follows it by ``gamma**d``); 1 is the paper's undiscounted
+            "cost of finishing the game". It changes what the learner learns, never how it is
+            measured: evaluations are always the undiscounted game return.
         epsilon_floor: The exploration floor: epsilon is
             ``epsilon_floor + (1 - epsilon_floor) * epsilon_decay**episode``, so that the
             learner keeps trying (and so keeps updating the values of) the choices its greedy
@@ -162,20 +164,23 @@ class LearnerSettings:
                             initial_value=self.initial_value)
 
     def label(self) -> str:
-        """A short label (``alpha=0.2 decay=0.99 init=0``, and any schedule option set)."""
+        """A short label (``alpha=0.2 decay=0.99 init=0``, and any schedule option or discount set)."""
         text = f"alpha={self.alpha:g} decay={self.epsilon_decay:g} init={self.initial_value:g}"
         if self.epsilon_floor:
             text += f" eps_floor={self.epsilon_floor:g}"
         if self.alpha_decay != 1.0:
             text += f" alpha_decay={self.alpha_decay:g} alpha_floor={self.alpha_floor:g}"
+        if self.gamma != 1.0:
+            text += f" gamma={self.gamma:g}"
         return text
 
 
-# Chosen by the sweeps of ``python -m benchmarks.learning --sweep`` (alpha, decay, initial value)
-# and ``--sweep-schedules`` (exploration floor, annealed alpha), the same grids and rule for both
-# learners (docs/task-graph.md, "The sweep").
+# Chosen by the sweeps of ``python -m benchmarks.learning --sweep`` (alpha, decay, initial value),
+# ``--sweep-schedules`` (exploration floor, annealed alpha) and ``--sweep-discount`` (the discount
+# per second), the same grids and rule for both learners (docs/task-graph.md, "The sweep", "The
+# schedules sweep", "The discount sweep").
 MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.02,
-                              alpha_decay=0.9985, alpha_floor=0.025)
+                              alpha_decay=0.9985, alpha_floor=0.025, gamma=0.95)
 """MAXQ-Q's stage-1 hyper-parameters."""
 MAXQ_STAGE1_EPISODES = 2000
 """MAXQ-Q's stage-1 training budget: the one the sweep chose :data:`MAXQ_STAGE1` for (epsilon
@@ -188,7 +193,7 @@ REFRESH_EPSILON = 0.3
 REFRESH_SEED_BASE = 3_000_000
 """The refresh games' environment is seeded with this plus the learner's seed (disjoint from the
 training seeds and from the evaluation games, ``1_000_000 + k`` and ``2_000_000 + k``)."""
-FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02)
+FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02, gamma=0.99)
 """Flat Q-learning's stage-1 hyper-parameters."""
 
 
@@ -527,7 +532,7 @@ def convergence_episode(
 # -- CSV and plot -------------------------------------------------------------------------------
 
 CSV_FIELDS = ("algorithm", "seed", "episode", "eval_return", "eval_undesired", "table_entries", "alpha",
-              "epsilon_decay", "initial_value", "epsilon_floor", "alpha_decay", "alpha_floor")
+              "epsilon_decay", "initial_value", "epsilon_floor", "alpha_decay", "alpha_floor", "gamma")
 
 
 def write_curves_csv(curves: Sequence[Curve], path: Path) -> Path:
@@ -546,7 +551,7 @@ def write_curves_csv(curves: Sequence[Curve], path: Path) -> Path:
             for ep, ret, und, ent in zip(c.episodes, c.returns, c.undesired, c.entries):
                 writer.writerow((c.algorithm, c.seed, ep, f"{ret:.3f}", f"{und:.3f}", ent, c.settings.alpha,
                                  c.settings.epsilon_decay, c.settings.initial_value, c.settings.epsilon_floor,
-                                 c.settings.alpha_decay, c.settings.alpha_floor))
+                                 c.settings.alpha_decay, c.settings.alpha_floor, c.settings.gamma))
     return path
 
 

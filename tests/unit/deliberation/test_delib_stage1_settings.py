@@ -28,6 +28,9 @@ def test_the_live_policys_stage1_defaults_are_the_training_presets() -> None:
     assert stage1_hparams(s).to_dict() == MAXQ_STAGE1.maxq_hparams().to_dict()
     # a person's values read like stage 1's where they are not stored
     assert stage2_hparams(s).initial_value == MAXQ_STAGE1.initial_value
+    # and go on with stage 1's discount: the configured one, or that of the policy loaded
+    assert stage2_hparams(s).gamma == MAXQ_STAGE1.gamma != 1.0
+    assert stage2_hparams(s, gamma=0.9).gamma == 0.9
 
 
 def test_the_stage1_cache_is_keyed_by_what_the_policy_was_trained_with(tmp_path: Path) -> None:

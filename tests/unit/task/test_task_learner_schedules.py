@@ -181,5 +181,6 @@ def test_the_live_policys_stage1_mirrors_the_schedule_options_and_keys_its_cache
     assert base.stage1_learner() == MAXQ_STAGE1
     path = stage1_cache_path(base, tmp_path, seed=0)
     others = {stage1_cache_path(base.model_copy(update=change), tmp_path, seed=0)
-              for change in ({"stage1_epsilon_floor": 0.0}, {"stage1_alpha_decay": 1.0}, {"stage1_alpha_floor": 0.01})}
-    assert path not in others and len(others) == 3
+              for change in ({"stage1_epsilon_floor": 0.0}, {"stage1_alpha_decay": 1.0}, {"stage1_alpha_floor": 0.01},
+                             {"stage1_gamma": 1.0})}
+    assert path not in others and len(others) == 4
