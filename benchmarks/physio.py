@@ -54,13 +54,31 @@ cause, with no lag). Two more rows run the default pipeline on other simulated p
 sensitivity of the person model, not a setting): people who feel aroused from the paper's
 5 bpm rise, and people whose heart follows arousal three times more slowly. The rows
 ``settle_<s>`` (and ``settle_<s>_wait``, without ending the wait on a high sample) sweep the
-settle time on the default pipeline; they appear in the decisions table only. The last line
-printed is one JSON object with every figure.
+settle time on the default pipeline; they appear in the decisions table only. Every row reads
+arousal by physio's rule (its pipeline's reading, passed on) except ``fitted``: the default
+pipeline read by deliberation's fitted arousal model (:mod:`services.deliberation.arousal_model`,
+bundled parameters), which is deliberation's default (``deliberation.arousal.model``); the
+summary's ``deliberation_default`` names the row that is. The last
+line printed is one JSON object with every figure.
+
+The fitted arousal model (``docs/physio.md``, "A fitted estimator"):
+
+- ``--arousal-log OUT [--games N --seed-offset K] [--arousal-params FILE]`` writes a labelled
+  log (JSON lines: one row per valid grid point and per robot decision, the estimator's
+  features and the truth's arousal) for ``brian physio fit-arousal``;
+- ``--fit-arousal OUT`` fits it by the documented procedure (:func:`fit_in_two_rounds`, on
+  ``--train-games`` games per profile at seed offset 600) and writes the parameters; this is
+  how ``services/deliberation/arousal_fitted.json`` is made;
+- ``--fitted-eval`` fits it the same way and compares it with the rule on the held-out blocks
+  at offsets 0, 200 and 400, on the two person sensitivities, with other threshold choices and
+  feature ablations, and leaving each profile out of the fit in turn
+  (:func:`fitted_evaluation`); the paired intervals resample seeds.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import random
@@ -78,6 +96,9 @@ from common.sim import QUESTION_INTENTS, PersonProfile, RobotAct, SimulatedPerso
 from services.deliberation.clarification import Request
 from services.deliberation.policy import RulePolicy, Situation
 from services.deliberation.config import DeliberationSettings
+from services.deliberation.arousal_fit import fit_arousal
+from services.deliberation.arousal_model import (COMPACT, FEATURES, ArousalEstimator, ArousalParams, ArousalSettings,
+                                                 FittedArousal, load_params, make_estimator, save_params)
 from services.deliberation.user_state import HeldReaction, UserStateRule, fuse, reaction_delay_s
 from services.physio.pipeline_config import PipelineConfig
 from services.physio.timeline import PhysioCore, SampleEntry
@@ -119,6 +140,15 @@ class Variant:
     person: tuple[tuple[str, float], ...] = ()
     settle_s: float | None = None
     settle_on_high: bool | None = None
+    arousal_model: str = "rule"
+    arousal_params: ArousalParams | None = None
+
+    def estimator(self) -> ArousalEstimator:
+        """Deliberation's arousal estimator for this row (by name, as its config selects it; or
+        the fitted model with in-memory parameters, for the held-out evaluation)."""
+        if self.arousal_params is not None:
+            return FittedArousal(self.arousal_params)
+        return make_estimator(ArousalSettings(model=self.arousal_model))
 
 
 SETTLE_S = DeliberationSettings().outcome_settle_s
@@ -145,6 +175,8 @@ VARIANTS = (
             note="default + lag compensation: delta + 2 s x slope over 8 samples (4 s, one breath)"),
     Variant("lagcomp_1s_w8", PipelineConfig(lag_compensation_s=1.0, lag_slope_samples=8),
             note="default + half lag compensation: delta + 1 s x slope over 8 samples"),
+    Variant("fitted", PipelineConfig(), arousal_model="fitted",
+            note="default pipeline, deliberation's fitted arousal model (bundled parameters, fitted on seeds 600-699)"),
     Variant("lagcomp_2s_w8_perfect", PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=8), "perfect",
             note="lag compensation on the noise-free heart rate (what it could give without sensor noise)"),
     Variant("ceiling_perfect", PipelineConfig(), "perfect", note="default on the noise-free heart rate (a ceiling)"),
@@ -198,6 +230,8 @@ class Game:
     points: list[Point] = field(default_factory=list)
     outcomes: list[tuple[str, str]] = field(default_factory=list)
     decisions: list[tuple[str, str]] = field(default_factory=list)
+    decision_counts: Counter[str] = field(default_factory=Counter)
+    decision_right: Counter[str] = field(default_factory=Counter)
     reactions: list[tuple[str, str]] = field(default_factory=list)
     reaction_latency_s: list[float] = field(default_factory=list)
     reaction_how: Counter[str] = field(default_factory=Counter)
@@ -221,14 +255,19 @@ def _cause(truth_high: bool, threshold: float, rise: float, lagged: float, true_
     return "sensor"
 
 
-def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserStateRule | None = None) -> Game:
+def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserStateRule | None = None,
+              log: list[dict[str, Any]] | None = None) -> Game:
     """One closed-loop game of ``profile`` (seeded), read through ``variant``.
 
     Args:
         profile: The simulated person (with ``variant.person`` applied to it).
         seed: Seeds the deal, the person and its sensor.
-        variant: Pipeline settings, sensor, person changes and the robot's settle time.
+        variant: Pipeline settings, sensor, person changes, the robot's settle time and its
+            arousal estimator.
         rule: The user-state fusion table (default: deliberation's).
+        log: If given, one labelled row per valid grid point after the baseline is appended
+            (the estimator's features, the truth's arousal as ``label``): the fitted arousal
+            model's training data (:func:`write_arousal_log`).
     """
     rule = rule or UserStateRule()
     settle_s = SETTLE_S if variant.settle_s is None else variant.settle_s
@@ -240,6 +279,7 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
     board = Board.deal(rng)
     person = SimulatedPerson(profile, board, rng)
     core = PhysioCore(variant.pipeline)
+    estimator = variant.estimator()
     policy = RulePolicy()
     game = Game(profile.name, seed)
     threshold = variant.pipeline.arousal_threshold_bpm
@@ -262,7 +302,13 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         return fuse("unknown" if lost else arousal, person.last_round_matched, rule)
 
     def decide(t: float, situation: Situation) -> None:
-        game.decisions.append((person.true_state(t), situation.user_state))
+        truth = person.true_state(t)
+        game.decisions.append((truth, situation.user_state))
+        game.decision_counts[truth] += 1
+        game.decision_right[truth] += truth == situation.user_state
+        if log is not None and not lost and estimator.features.last is not None:
+            log.append({"at": "decision", "features": estimator.features.last, "label": int(truth in HIGH),
+                        "state": truth, "trigger": situation.trigger, "profile": profile.name, "seed": seed, "t": t})
         choice = policy.choose(situation)
         if choice is not None:
             robot_do(t + (ANSWER_DELAY_S if situation.trigger == "request" else 0.0), choice.behaviour)
@@ -295,6 +341,7 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         if len(person.rounds) > n_rounds:
             n_rounds = len(person.rounds)
             matched = bool(person.last_round_matched)
+            estimator.outcome(t, matched)
             state = fused_now()
             game.outcomes.append((person.true_state(t), state))
             game.outcome_times.append(t)
@@ -308,6 +355,7 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                 decide(t, Situation(trigger, 2, matched, state, pairs_found=board.pairs_removed))
 
     core.start_game(0)
+    estimator.start_game(0.0)
     robot_do(0.0, "greet", GREET_DURATION_S)
     baseline: float | None = None
     while not board.is_over and next_grid <= MAX_GAME_S:
@@ -319,6 +367,7 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         t = min(next_grid, t_robot, t_person, t_idle, t_held)
         if t == t_robot:
             _, act, duration = robot.pop(0)
+            estimator.robot_act(t, act.behaviour)
             person.hear(act, t, duration)
         elif t == t_person:
             person_acts(t)
@@ -338,7 +387,7 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                 reading = _instant_hr(profile, person, g)
             for e in core.feed(round(g * _S), reading, reading is not None):
                 if isinstance(e, SampleEntry):
-                    arousal = e.arousal
+                    arousal = estimator.sample(g, e.valid, e.delta_bpm, e.arousal)
                 elif e.state in ("lost", "recovered"):
                     lost = e.state == "lost"
                     if lost:
@@ -356,6 +405,9 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                     cause = _cause(truth in HIGH, threshold, person.arousal_rise_at(g), person.true_arousal_rise,
                                    None if true_hr is None else true_hr - baseline)
                 game.points.append(Point(g, truth, arousal, lost, person.last_round_matched, fused_now(), cause))
+                if log is not None and not lost and estimator.features.last is not None:
+                    log.append({"at": "grid", "features": estimator.features.last, "label": int(truth in HIGH),
+                                "state": truth, "profile": profile.name, "seed": seed, "t": g})
     game.duration_s = next_grid
     game.rounds = n_rounds
     return game
@@ -505,6 +557,7 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
         "error_causes": {t: {c: (causes[t][c] / by_truth[t] if by_truth[t] else None) for c in CAUSES}
                          for t in STATES},
         "at_decision_accuracy": _recall(decisions),
+        "at_decision_ci95": _bootstrap([(g.decision_right, g.decision_counts) for g in games]),
         "beats_paper_at_decisions": {s: (v is not None and v > PAPER[s]) for s, v in _recall(decisions).items()},
         "at_decision_overall": (sum(t == p for t, p in decisions) / len(decisions)) if decisions else math.nan,
         "performance_only_accuracy": _recall(perf_only),
@@ -581,7 +634,7 @@ def report(results: dict[str, dict[str, Any]]) -> None:
     print(f"{'':22} {head}   {head}")
     print(f"{'paper (2012)':22} " + " ".join(f"{100 * PAPER[s]:8.1f}" for s in STATES))
     for name, r in results.items():
-        if not (name.startswith("settle_") or name.startswith("default") or name.startswith("lagcomp")):
+        if not (name.startswith(("settle_", "default", "lagcomp", "fitted"))):
             continue
         dec, rea = r["at_decision_accuracy"], r["at_reaction_accuracy"]
         print(f"{name:22} " + " ".join(f"{_pct(dec[s]):>8}" for s in STATES) + "   "
@@ -611,6 +664,224 @@ def run(games_per_profile: int, profiles: list[str], variants: tuple[Variant, ..
     return out
 
 
+# -- the fitted arousal model: training logs and the held-out evaluation ------------------------
+
+TRAIN_SEED_OFFSET = 600
+"""Seeds of the fitted model's training games (``1000 k + 600 + i``), disjoint from the
+benchmark's evaluation blocks at offsets 0, 200 and 400 (25 games each)."""
+TRAIN_GAMES = 100
+EVAL_OFFSETS = (0, 200, 400)
+DEFAULT_VARIANT = VARIANTS[1]
+HEART_FEATURES = frozenset({"delta", "delta_mean_2s", "slope_4s", "delta_x_matched"})
+"""The compact design's heart-rate inputs; the others (but ``bias`` and ``matched``) are game context."""
+CONTEXT_FEATURES = frozenset(COMPACT) - HEART_FEATURES - {"bias", "matched"}
+
+
+def arousal_log(games_per_profile: int, profiles: list[str], seed_offset: int = TRAIN_SEED_OFFSET,
+                variant: Variant = DEFAULT_VARIANT, only: frozenset[str] | None = None) -> list[dict[str, Any]]:
+    """Labelled rows for the fitted arousal model (:func:`services.deliberation.arousal_model.fit_arousal`):
+    the stand-in robot runs ``variant`` (default: the paper's rule, as a deployment would while
+    collecting its first self-reports) and every valid grid point, and every decision, gives
+    the estimator's features with the truth's arousal. Seeds as in :func:`run` (``only``: play
+    just those profiles, with their seeds unchanged)."""
+    if seed_offset < 0 or seed_offset + games_per_profile > 1000:
+        raise ValueError("seed_offset + games per profile must stay within 0..1000")
+    rows: list[dict[str, Any]] = []
+    for k, name in enumerate(profiles):
+        if only is not None and name not in only:
+            continue
+        p = load_profile(name)
+        for i in range(games_per_profile):
+            play_game(p, 1000 * k + seed_offset + i, variant, log=rows)
+    return rows
+
+
+def write_arousal_log(path: str, rows: list[dict[str, Any]], header: dict[str, Any]) -> None:
+    """JSON lines: a header, then the rows (``brian physio fit-arousal`` reads them)."""
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(json.dumps({"type": "header", "features": list(FEATURES)} | header) + "\n")
+        for r in rows:
+            f.write(json.dumps(r) + "\n")
+
+
+def fit_in_two_rounds(profiles: list[str], train_games: int = TRAIN_GAMES, only: frozenset[str] | None = None,
+                      design: str = "binned") -> tuple[ArousalParams, ArousalParams]:
+    """The fitting procedure: fit on the training games played by the rule robot (round 1),
+    play the same training seeds again with the round-1 model driving the robot, and refit on
+    both logs (round 2; the robot's reading changes what it does and so what the person feels,
+    so the model is refitted on the games it produces too). Returns (round 1, round 2)."""
+    rows = arousal_log(train_games, profiles, only=only)
+    first = fit_arousal(rows, provenance={"round": 1}, design=design)  # type: ignore[arg-type]
+    rows += arousal_log(train_games, profiles, variant=dataclasses.replace(DEFAULT_VARIANT, arousal_params=first),
+                        only=only)
+    return first, fit_arousal(rows, provenance=_provenance(profiles, train_games, only),
+                              design=design)  # type: ignore[arg-type]
+
+
+def _provenance(profiles: list[str], train_games: int, only: frozenset[str] | None) -> dict[str, Any]:
+    return {"round": 2, "fitted_on": "the project's simulated people (benchmarks/physio.py), not self-reports",
+            "profiles": [p for p in profiles if only is None or p in only], "games_per_profile": train_games,
+            "seed_offset": TRAIN_SEED_OFFSET, "labels": "SimulatedPerson.true_state (high = excited or stressed)",
+            "regenerate": "python -m benchmarks.physio --fit-arousal services/deliberation/arousal_fitted.json"}
+
+
+def _block(profiles: list[str], offset: int, n: int, variant: Variant, only: str | None = None) -> list[Game]:
+    return [play_game(load_profile(name), 1000 * k + offset + i, variant)
+            for k, name in enumerate(profiles) if only is None or name == only for i in range(n)]
+
+
+def _per_game(g: Game, kind: str) -> tuple[Counter[str], Counter[str]]:
+    if kind == "decisions":
+        return g.decision_right, g.decision_counts
+    return (Counter(p.truth for p in g.points if p.truth == fuse("unknown" if p.lost else p.arousal, p.matched,
+                                                                  UserStateRule())),
+            Counter(p.truth for p in g.points))
+
+
+def _paired_diff_ci(a: list[Game], b: list[Game], kind: str, n: int = 400) -> dict[str, list[float]]:
+    """95 % interval of recall(b) - recall(a) per state, resampling seeds (game i of ``a`` and
+    of ``b`` share a seed: the same person and deal, though the games part once the robots do)."""
+    pa, pb = [_per_game(g, kind) for g in a], [_per_game(g, kind) for g in b]
+    rng = random.Random(0)
+    out: dict[str, list[float]] = {}
+    for s in STATES:
+        diffs = []
+        for _ in range(n):
+            idx = [rng.randrange(len(pa)) for _ in pa]
+            ta, tb = sum(pa[i][1][s] for i in idx), sum(pb[i][1][s] for i in idx)
+            if ta and tb:
+                diffs.append(sum(pb[i][0][s] for i in idx) / tb - sum(pa[i][0][s] for i in idx) / ta)
+        diffs.sort()
+        out[s] = [diffs[int(0.025 * len(diffs))], diffs[int(0.975 * len(diffs)) - 1]] if diffs else []
+    return out
+
+
+def _compare(rule_games: list[Game], fitted_games: list[Game]) -> dict[str, Any]:
+    r, f = score(rule_games), score(fitted_games)
+    keep = ("user_state_accuracy", "user_state_ci95", "at_decision_accuracy", "at_decision_ci95",
+            "arousal_accuracy", "false_high_per_min", "reaction_latency_s_p50")
+    return {"rule": {k: r[k] for k in keep}, "fitted": {k: f[k] for k in keep},
+            "diff_ci95": {"grid": _paired_diff_ci(rule_games, fitted_games, "grid"),
+                          "decisions": _paired_diff_ci(rule_games, fitted_games, "decisions")}}
+
+
+def fitted_evaluation(profiles: list[str], train_games: int = TRAIN_GAMES, eval_games: int = 25,
+                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The fitted arousal model against the rule, on data it was not fitted on.
+
+    Fitted by :func:`fit_in_two_rounds` on ``train_games`` per profile at
+    :data:`TRAIN_SEED_OFFSET` (the default people); scored with the rule and with the fitted
+    model driving the stand-in robot on the blocks at :data:`EVAL_OFFSETS`: on the default
+    people, on the two person-model sensitivities (fitted on the default people only), for the
+    compact design with other threshold choices and feature ablations, and leaving each profile
+    out of the fit in turn (tested on that profile alone). ``decision`` applies :func:`_adopt`.
+    """
+    say = progress or (lambda m: None)
+    first, final = fit_in_two_rounds(profiles, train_games)
+    _, compact = fit_in_two_rounds(profiles, train_games, design="compact")
+    rows = arousal_log(train_games, profiles)
+    say(f"fitted in two rounds on {train_games} games per profile at offset {TRAIN_SEED_OFFSET}")
+    params = {"default": final, "round_1_only": first, "compact": compact,
+              "compact_round_1_thresholds_on_grid": fit_arousal(rows, thresholds_on="grid", design="compact"),
+              "compact_round_1_thresholds_on_decisions": fit_arousal(rows, thresholds_on="decisions",
+                                                                     design="compact"),
+              "compact_round_1_heart_only": fit_arousal(rows, exclude=CONTEXT_FEATURES, design="compact"),
+              "compact_round_1_context_only": fit_arousal(rows, exclude=HEART_FEATURES, design="compact")}
+    sens = {v.name: v for v in VARIANTS if v.name in ("person_feels_5bpm", "person_slow_heart")}
+    out: dict[str, Any] = {"params": final.model_dump(mode="json"), "blocks": {}, "lopo": {}}
+    for off in EVAL_OFFSETS:
+        block: dict[str, Any] = {}
+        rule = _block(profiles, off, eval_games, DEFAULT_VARIANT)
+        for on, pr in params.items():
+            fitted = _block(profiles, off, eval_games, dataclasses.replace(DEFAULT_VARIANT, arousal_params=pr))
+            block[on] = _compare(rule, fitted)
+        for name, v in sens.items():
+            block[name] = _compare(_block(profiles, off, eval_games, v),
+                                   _block(profiles, off, eval_games, dataclasses.replace(v, arousal_params=final)))
+        out["blocks"][off] = block
+        say(f"block {off} done")
+    for held in profiles:
+        _, pr = fit_in_two_rounds(profiles, train_games, only=frozenset(profiles) - {held})
+        res: dict[str, Any] = {"params": pr.model_dump(mode="json")}
+        rule_all: list[Game] = []
+        fitted_all: list[Game] = []
+        for off in EVAL_OFFSETS:
+            a = _block(profiles, off, eval_games, DEFAULT_VARIANT, only=held)
+            b = _block(profiles, off, eval_games, dataclasses.replace(DEFAULT_VARIANT, arousal_params=pr), only=held)
+            res[off] = _compare(a, b)
+            rule_all += a
+            fitted_all += b
+        res["pooled"] = _compare(rule_all, fitted_all)
+        out["lopo"][held] = res
+        say(f"leave-one-profile-out {held} done")
+    out["decision"] = _adopt(out)
+    return out
+
+
+def _adopt(out: dict[str, Any]) -> dict[str, Any]:
+    """Requirement for the fitted model to become the default: at the robot's decisions it beats
+    the paper on every state in every block, and no state (at decisions or grid points) is
+    worse than the rule beyond noise (the paired 95 % interval of the difference below 0)."""
+    beats, worse = [], []
+    for off, block in out["blocks"].items():
+        d = block["default"]
+        for s in STATES:
+            v = d["fitted"]["at_decision_accuracy"][s]
+            if v is None or v <= PAPER[s]:
+                beats.append(f"decisions {s} block {off}: {_pct(v).strip()} <= {100 * PAPER[s]:.1f}")
+            for kind in ("decisions", "grid"):
+                ci = d["diff_ci95"][kind][s]
+                if ci and ci[1] < 0:
+                    worse.append(f"{kind} {s} block {off}: {100 * ci[0]:+.1f} to {100 * ci[1]:+.1f} points")
+    return {"adopt": not beats and not worse, "misses_paper": beats, "worse_than_rule": worse}
+
+
+def report_fitted(out: dict[str, Any]) -> None:
+    """Print the held-out evaluation's tables."""
+    def row(label: str, r: dict[str, Any]) -> str:
+        g, d = r["user_state_accuracy"], r["at_decision_accuracy"]
+        return (f"  {label:30} " + " ".join(f"{_pct(g[s]):>6}" for s in STATES) + "  |"
+                + " ".join(f"{_pct(d[s]):>6}" for s in STATES))
+
+    head = " ".join(f"{s[:6]:>6}" for s in STATES)
+    print(f"\nFitted arousal model vs the rule, held-out seeds (recall %): grid points | at decisions")
+    print(f"  {'':30} {head}  |{head}")
+    print(f"  {'paper (2012)':30} " + " ".join(f"{100 * PAPER[s]:6.1f}" for s in STATES) + "  |"
+          + " ".join(f"{100 * PAPER[s]:6.1f}" for s in STATES))
+    for off, block in out["blocks"].items():
+        for name, c in block.items():
+            if name == "default":
+                print(row(f"block {off} rule", c["rule"]))
+            print(row(f"block {off} fitted" + ("" if name == "default" else f" [{name}]"), c["fitted"]))
+            if name.startswith("person_"):
+                print(row(f"block {off} rule [{name}]", c["rule"]))
+        ci = block["default"]
+        for who in ("rule", "fitted"):
+            print(f"    {who} 95% grid: " + ", ".join(
+                f"{s[:3]} {100 * ci[who]['user_state_ci95'][s][0]:.1f}-{100 * ci[who]['user_state_ci95'][s][1]:.1f}"
+                for s in STATES if ci[who]["user_state_ci95"][s])
+                + "; decisions: " + ", ".join(
+                f"{s[:3]} {100 * ci[who]['at_decision_ci95'][s][0]:.1f}-{100 * ci[who]['at_decision_ci95'][s][1]:.1f}"
+                for s in STATES if ci[who]["at_decision_ci95"][s]))
+        for kind in ("grid", "decisions"):
+            print(f"    fitted - rule, paired 95% ({kind}): " + ", ".join(
+                f"{s[:3]} {100 * v[0]:+.1f}..{100 * v[1]:+.1f}" for s, v in ci["diff_ci95"][kind].items() if v))
+    print("\nLeave one profile out (fitted on the other three; tested on it, blocks pooled):")
+    print(f"  {'':30} {head}  |{head}")
+    for held, res in out["lopo"].items():
+        print(row(f"{held[:22]} rule", res["pooled"]["rule"]))
+        print(row(f"{held[:22]} fitted", res["pooled"]["fitted"]))
+        for kind in ("grid", "decisions"):
+            print(f"    fitted - rule, paired 95% ({kind}): " + ", ".join(
+                f"{s[:3]} {100 * v[0]:+.1f}..{100 * v[1]:+.1f}" for s, v in res["pooled"]["diff_ci95"][kind].items() if v))
+    d = out["decision"]
+    print(f"\nBecomes the default: {'yes' if d['adopt'] else 'no'}")
+    for m in d["misses_paper"]:
+        print(f"  misses the paper: {m}")
+    for m in d["worse_than_rule"]:
+        print(f"  worse than the rule: {m}")
+
+
 def _clean(obj: Any) -> Any:
     """JSON-ready: NaN (no spell of a kind, say) becomes null, floats are rounded."""
     if isinstance(obj, dict):
@@ -630,9 +901,46 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profiles", default=",".join(available_profiles()), help="comma-separated profile names")
     ap.add_argument("--seed-offset", type=int, default=0,
                     help="first game seed within each profile's block of 1000 (default 0)")
+    ap.add_argument("--arousal-log", metavar="OUT",
+                    help="write the fitted arousal model's labelled training log (JSON lines) for --games games "
+                         "per profile at --seed-offset (the rule robot) and exit")
+    ap.add_argument("--fitted-eval", action="store_true",
+                    help="fit the arousal model on the training seeds and compare it with the rule on the "
+                         "held-out blocks, leaving each profile out, and on the sensitivities; then exit")
+    ap.add_argument("--arousal-params", metavar="FILE",
+                    help="with --arousal-log: the robot reads arousal with this fitted model instead of the rule")
+    ap.add_argument("--fit-arousal", metavar="OUT",
+                    help="fit the arousal model by the documented procedure (two rounds on --train-games games "
+                         f"per profile at seed offset {TRAIN_SEED_OFFSET}) and write its parameters to OUT")
+    ap.add_argument("--train-games", type=int, default=TRAIN_GAMES,
+                    help=f"training games per profile for --fitted-eval (default {TRAIN_GAMES})")
     args = ap.parse_args(argv)
     n = 5 if args.quick else args.games
     profiles = [p for p in args.profiles.split(",") if p]
+    if args.fit_arousal:
+        _, params = fit_in_two_rounds(profiles, args.train_games)
+        save_params(params, args.fit_arousal)
+        print(f"{args.fit_arousal}: fitted on {params.provenance['grid_rows']} grid and "
+              f"{params.provenance['decision_rows']} decision rows", file=sys.stderr)
+        return 0
+    if args.arousal_log:
+        robot = DEFAULT_VARIANT
+        if args.arousal_params:
+            robot = dataclasses.replace(DEFAULT_VARIANT, arousal_params=load_params(args.arousal_params))
+        rows = arousal_log(n, profiles, args.seed_offset, variant=robot)
+        write_arousal_log(args.arousal_log, rows, {"source": "benchmarks.physio", "profiles": profiles,
+                                                   "games_per_profile": n, "seed_offset": args.seed_offset,
+                                                   "robot": args.arousal_params or "rule",
+                                                   "label": "simulated true arousal"})
+        print(f"{args.arousal_log}: {len(rows)} rows", file=sys.stderr)
+        return 0
+    if args.fitted_eval:
+        out = fitted_evaluation(profiles, args.train_games, n, progress=lambda m: print(m, file=sys.stderr, flush=True))
+        report_fitted(out)
+        print(json.dumps(_clean({"benchmark": "physio_fitted_arousal", "machine": machine_info(),
+                                 "profiles": profiles, "train_games_per_profile": args.train_games,
+                                 "train_seed_offset": TRAIN_SEED_OFFSET, "eval_games_per_profile": n} | out)))
+        return 0
     results = run(n, profiles, variants=VARIANTS + SWEEP_VARIANTS, progress=lambda m: print(m, file=sys.stderr, flush=True),
                   seed_offset=args.seed_offset)
     report(results)
@@ -658,6 +966,13 @@ def main(argv: list[str] | None = None) -> int:
         "paper_user_state_accuracy": PAPER,
         "beats_paper": d["beats_paper"],
         "beats_paper_at_decisions": d["beats_paper_at_decisions"],
+        "deliberation_arousal_model": DeliberationSettings().arousal.model,
+        "deliberation_default": "fitted" if DeliberationSettings().arousal.model == "fitted" else "default",
+        "fitted_user_state_accuracy": results["fitted"]["user_state_accuracy"],
+        "fitted_user_state_ci95": results["fitted"]["user_state_ci95"],
+        "fitted_at_decision_accuracy": results["fitted"]["at_decision_accuracy"],
+        "fitted_at_decision_ci95": results["fitted"]["at_decision_ci95"],
+        "fitted_beats_paper_at_decisions": results["fitted"]["beats_paper_at_decisions"],
         "variants": results,
     }
     print(json.dumps(_clean(summary)))

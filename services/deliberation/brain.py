@@ -29,6 +29,7 @@ from common.messages.physio import HeartRate, SensorState
 from common.messages.speech import Utterance
 from common.messages.vision import CardEvent
 from common.service import ServeError
+from services.deliberation.arousal_model import estimator_or_rule
 from services.deliberation.clarification import Clarifier, Request
 from services.deliberation.game_view import GameView
 from services.deliberation.policy import Choice, Situation
@@ -67,6 +68,11 @@ class RobotBrain:
         self._settle_timer: Any = None
         self._held = HeldReaction(self.settings.outcome_settle_on_high)
         self._closing_said = False
+        # The arousal estimator (deliberation.arousal); a parameter file it cannot use leaves
+        # the rule in charge, and status says why.
+        self.arousal_model, self.arousal_model_note = estimator_or_rule(self.settings.arousal)
+        if self.arousal_model_note:
+            log.error("%s: %s", robot, self.arousal_model_note)
 
     # -- state ---------------------------------------------------------------------------------
     def notes(self) -> list[str]:
@@ -74,6 +80,8 @@ class RobotBrain:
         prefix = "" if self.robot == self.host.robot else f"{self.robot}: "
         alive = {s: self.host.peers_alive.get(self.host.peer_key(s, self.robot), False) for s in self.host.watches}
         notes = [f"{prefix}{s} is gone" for s, ok in alive.items() if not ok]
+        if self.arousal_model_note:
+            notes.append(f"{prefix}{self.arousal_model_note}")
         if not alive.get("physio") or self.sensor_lost:
             notes.append(f"{prefix}user state from performance only (no heart rate)")
         if self.game is not None:
@@ -103,6 +111,7 @@ class RobotBrain:
                                 interactions=snap["interactions"], helps=snap["helps"],
                                 clarifications=snap["clarifications"], user_state=snap["user_state"])
         self.last_primitive = snap.get("last_primitive")
+        self.arousal_model.start_game(self.host.clock.world_s())
         record = self.host.store.load(self.game.user_id)
         self.host.policy_begin(self.robot, self.game.user_id, record)
         log.info("%s: resumed game %s with %s after a restart", self.robot, self.game.game_id, self.game.user_id)
@@ -131,6 +140,7 @@ class RobotBrain:
         self.game = GameSession(game_id, user, Clarifier(self.settings.clarification), self.host.clock.world_s())
         self.last_primitive = None
         self._closing_said = False
+        self.arousal_model.start_game(self.host.clock.world_s())
         self.host.policy_begin(self.robot, user, self.host.store.load(user))
         self.host.publish(topics.DELIB_GAME, GameEvent(event="started", game_id=game_id, user_id=user))
         log.info("%s: game %s started", self.robot, game_id)
@@ -171,6 +181,7 @@ class RobotBrain:
         if held is not None:
             self._submit(held)
         if outcome is not None:
+            self.arousal_model.outcome(self.host.clock.world_s(), outcome == "matched")
             self._update_user_state()
             trigger = f"round_{outcome}"
             delay = reaction_delay_s(self.settings.outcome_settle_s, self._have_hr())
@@ -228,7 +239,8 @@ class RobotBrain:
 
     def heart_rate(self, hr: HeartRate) -> None:
         """Keep the latest arousal reading, and follow the person's state as it changes."""
-        self.arousal = hr.arousal if hr.valid else "unknown"
+        # The configured estimator; ``rule`` passes physio's reading on (unknown when invalid).
+        self.arousal = self.arousal_model.sample(self.host.clock.world_s(), hr.valid, hr.delta_bpm, hr.arousal)
         self.rise_bpm = hr.delta_bpm if hr.valid else None  # None too until the baseline is ready
         g = self.game
         if g is not None and g.phase == "playing":
@@ -397,6 +409,7 @@ class RobotBrain:
             self._closing_said = True
         if choice.primitive is not None:
             self.last_primitive = choice.primitive
+        self.arousal_model.robot_act(self.host.clock.world_s(), choice.behaviour)
         # Commit what was learned (and the game) before acting on it: nothing acted on is lost.
         seq = self.host.commit(g.user_id, list(choice.updates), {"interactions": 1}, self.snapshot())
         command_id = f"{g.game_id}-{g.interactions}"

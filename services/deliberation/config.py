@@ -7,6 +7,7 @@ from pydantic import Field
 from pathlib import Path
 
 from common.config import Section, ServiceConfig
+from services.deliberation.arousal_model import ArousalSettings
 from services.deliberation.clarification import ClarificationSettings
 from services.deliberation.learned import LearnedPolicySettings
 from services.deliberation.user_state import OUTCOME_SETTLE_S, UserStateRule
@@ -36,6 +37,9 @@ class DeliberationSettings(Section):
             that reads high arousal (the heart has responded); False waits the whole
             ``outcome_settle_s`` whatever the samples say.
         user_state: The user-state fusion table.
+        arousal: Which arousal estimator feeds that table: ``fitted`` (default; heart rate and
+            game context, :mod:`services.deliberation.arousal_model`) or ``rule`` (physio's
+            reading, the paper's rule).
         clarification: Clarification dialogue thresholds.
         learned: The learned policy's settings.
     """
@@ -49,6 +53,7 @@ class DeliberationSettings(Section):
     outcome_settle_s: float = Field(default=OUTCOME_SETTLE_S, ge=0.0, le=10.0)
     outcome_settle_on_high: bool = True
     user_state: UserStateRule = Field(default_factory=UserStateRule)
+    arousal: ArousalSettings = Field(default_factory=ArousalSettings)
     clarification: ClarificationSettings = Field(default_factory=ClarificationSettings)
     learned: LearnedPolicySettings = Field(default_factory=LearnedPolicySettings)
 

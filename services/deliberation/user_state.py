@@ -33,7 +33,9 @@ def fuse(arousal: str, last_round_matched: bool | None, rule: UserStateRule) -> 
     """The user state for ``arousal`` (high/low/unknown) and the last round's outcome.
 
     Unknown arousal (no baseline yet, or the sensor is lost) is read as low: the state then
-    rests on performance alone.
+    rests on performance alone. ``arousal`` is the configured estimator's reading
+    (``deliberation.arousal``, :mod:`services.deliberation.arousal_model`: the fitted model by
+    default, or physio's own, the paper's rule).
     """
     matched = last_round_matched if last_round_matched is not None else rule.before_first_round == "matched"
     high = arousal == "high"

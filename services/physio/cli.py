@@ -1,6 +1,8 @@
 """``brian physio ...``: tools of the physio service.
 
 - ``brian physio scan``: list the Bluetooth LE heart-rate monitors in range.
+- ``brian physio fit-arousal LOG... --out FILE``: fit deliberation's ``fitted`` arousal model on
+  labelled logs (``python -m benchmarks.physio --arousal-log`` writes them from the simulator).
 - ``brian physio record OUT``: run the physio service and record what its pipeline gets and
   publishes (the file ``replay`` plays back).
 - ``brian physio replay FILE``: the arousal timeline of a recording, offline; ``--check``
@@ -169,3 +171,40 @@ def replay(
 
 def _num(v: float | None) -> str:
     return "" if v is None else repr(v)
+
+
+@app.command("fit-arousal")
+def fit_arousal_cmd(
+    logs: Annotated[list[Path], typer.Argument(help="Labelled logs (JSON lines: features, label, at)")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Parameter file to write (JSON)")],
+    l2: Annotated[float, typer.Option(help="Ridge on the coefficients")] = 1.0,
+    thresholds_on: Annotated[str, typer.Option(help="Rows that set the thresholds: both, grid or decisions")] = "both",
+    design: Annotated[str, typer.Option(help="The model's inputs: binned (default) or compact")] = "binned",
+) -> None:
+    """Fit deliberation's "fitted" arousal model (P(high) from heart rate and game context) on
+    labelled logs, as "python -m benchmarks.physio --arousal-log" writes them from the
+    simulator; on a real robot, the labels are the person's self-reports."""
+    from services.deliberation.arousal_fit import fit_arousal, read_log
+    from services.deliberation.arousal_model import ArousalModelError, save_params
+
+    if thresholds_on not in ("both", "grid", "decisions") or design not in ("binned", "compact"):
+        raise _fail("--thresholds-on is both, grid or decisions; --design binned or compact")
+    try:
+        rows = [r for log in logs for r in read_log(log)]
+        params = fit_arousal(rows, l2=l2, thresholds_on=thresholds_on,  # type: ignore[arg-type]
+                             provenance={"logs": [str(p) for p in logs]}, design=design)  # type: ignore[arg-type]
+        save_params(params, out)
+    except ArousalModelError as exc:
+        raise _fail(str(exc)) from None
+    except OSError as exc:
+        raise _fail(f"{out}: cannot be written: {exc}") from None
+    if params.design == "compact":
+        table = Table("input", "coefficient")
+        for name, c in zip(params.features, params.coef):
+            table.add_row(name, f"{c:+.4f}")
+        _out.print(table)
+    typer.echo(f"{out}: {params.design} design, {len(params.coef)} coefficients, fitted on "
+               f"{params.provenance['grid_rows']} grid and {params.provenance['decision_rows']} decision "
+               f"rows; thresholds after a match {params.threshold_matched:.2f}, otherwise "
+               f"{params.threshold_unmatched:.2f} (use it with deliberation.arousal: {{model: fitted, "
+               f"params_file: {out}}})")

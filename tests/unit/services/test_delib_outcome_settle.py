@@ -6,13 +6,10 @@ sleeps; delays are checked in wall seconds under the time scale (``WorldClock.wa
 
 from __future__ import annotations
 
-import random
-from collections import Counter
 from typing import Any
 
 import pytest
 
-from common import topics
 from common.clock import WorldClock
 from common.game import N_CELLS
 from common.messages.actuation import ActionStatus
@@ -23,67 +20,9 @@ from services.deliberation.brain import RobotBrain
 from services.deliberation.config import DeliberationSettings
 from services.deliberation.policy import RulePolicy
 from services.deliberation.user_state import HeldReaction, reaction_delay_s
+from tests.harness.brain_host import Host
 
 TIME_SCALE = 10.0
-
-
-class Timer:
-    def __init__(self, delay: float, fn: Any) -> None:
-        self.delay, self.fn, self.cancelled = delay, fn, False
-
-    def cancel(self) -> None:
-        self.cancelled = True
-
-
-class Store:
-    def load(self, user: str) -> None:
-        return None
-
-    def clear_game(self, robot: str) -> None:
-        pass
-
-
-class Host:
-    """What RobotBrain uses of DeliberationService, recorded."""
-
-    def __init__(self, **settings: Any) -> None:
-        self.robot = "r1"
-        self.settings = DeliberationSettings(**settings)
-        self.clock = WorldClock(TIME_SCALE)
-        self.rng = random.Random(0)
-        self.rule = self.policy = RulePolicy()
-        self.store = Store()
-        self.counters: Counter[str] = Counter()
-        self.peers_alive = {"physio@r1": True}
-        self.timers: list[Timer] = []
-        self.published: list[tuple[str, Any]] = []
-
-    def peer_key(self, service: str, robot: str) -> str:
-        return f"{service}@{robot}"
-
-    def call_later(self, delay: float, fn: Any) -> Timer:
-        t = Timer(delay, fn)
-        self.timers.append(t)
-        return t
-
-    def publish(self, topic: str, msg: Any) -> None:
-        self.published.append((topic, msg))
-
-    def commit(self, *args: Any) -> int:
-        return 0
-
-    def policy_begin(self, *args: Any) -> None:
-        pass
-
-    def policy_end(self, *args: Any) -> list:
-        return []
-
-    # -- test helpers --
-    def settle_timers(self) -> list[Timer]:
-        return [t for t in self.timers if not t.cancelled and getattr(t.fn, "__name__", "") == "_settled"]
-
-    def decisions(self) -> list[Any]:
-        return [m for topic, m in self.published if topic == topics.DELIB_DECISION]
 
 
 FACES = {0: "cat", 1: "dog", 2: "cat", 3: "dog"}
@@ -93,7 +32,7 @@ class Game:
     """A game on the fake host, past the greeting, and a board that emits vision's events."""
 
     def __init__(self, **settings: Any) -> None:
-        self.host = Host(**settings)
+        self.host = Host(clock=WorldClock(TIME_SCALE), **settings)
         self.brain = RobotBrain(self.host, "r1")  # type: ignore[arg-type]
         self.states = ["face_down"] * N_CELLS
         self.brain.request("start", "ida")
