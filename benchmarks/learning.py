@@ -146,7 +146,7 @@ DISCOUNT_BASES: dict[str, tuple[LearnerSettings, ...]] = {
         LearnerSettings(alpha=0.025, epsilon_decay=0.998, initial_value=0.0),
     ),
 }
-DISCOUNT_GAMMAS = (1.0, 0.995, 0.99, 0.98, 0.95)
+DISCOUNT_GAMMAS = (1.0, 0.995, 0.99, 0.98, 0.95, 0.9, 0.8)
 """Discounts per second of interaction (``LearnerSettings.gamma``); 1 is the undiscounted game."""
 
 

@@ -179,8 +179,8 @@ class LearnerSettings:
 # ``--sweep-schedules`` (exploration floor, annealed alpha) and ``--sweep-discount`` (the discount
 # per second), the same grids and rule for both learners (docs/task-graph.md, "The sweep", "The
 # schedules sweep", "The discount sweep").
-MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.02,
-                              alpha_decay=0.9985, alpha_floor=0.025, gamma=0.95)
+MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.05,
+                              alpha_decay=0.9985, alpha_floor=0.0, gamma=0.9)
 """MAXQ-Q's stage-1 hyper-parameters."""
 MAXQ_STAGE1_EPISODES = 2000
 """MAXQ-Q's stage-1 training budget: the one the sweep chose :data:`MAXQ_STAGE1` for (epsilon
