@@ -230,8 +230,6 @@ class Game:
     points: list[Point] = field(default_factory=list)
     outcomes: list[tuple[str, str]] = field(default_factory=list)
     decisions: list[tuple[str, str]] = field(default_factory=list)
-    decision_counts: Counter[str] = field(default_factory=Counter)
-    decision_right: Counter[str] = field(default_factory=Counter)
     reactions: list[tuple[str, str]] = field(default_factory=list)
     reaction_latency_s: list[float] = field(default_factory=list)
     reaction_how: Counter[str] = field(default_factory=Counter)
@@ -304,8 +302,6 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
     def decide(t: float, situation: Situation) -> None:
         truth = person.true_state(t)
         game.decisions.append((truth, situation.user_state))
-        game.decision_counts[truth] += 1
-        game.decision_right[truth] += truth == situation.user_state
         if log is not None and not lost and estimator.features.last is not None:
             log.append({"at": "decision", "features": estimator.features.last, "label": int(truth in HIGH),
                         "state": truth, "trigger": situation.trigger, "profile": profile.name, "seed": seed, "t": t})
@@ -428,6 +424,16 @@ def _precision(pairs: list[tuple[str, str]]) -> dict[str, float | None]:
     return {s: (right[s] / by_pred[s] if by_pred[s] else None) for s in STATES}
 
 
+def _right_and_total(pairs: list[tuple[str, str]]) -> tuple[Counter[str], Counter[str]]:
+    """Per true state: how many of the (true, read) pairs read it right, and how many there are."""
+    return Counter(t for t, p in pairs if t == p), Counter(t for t, _ in pairs)
+
+
+def _grid_pairs(g: Game, rule: UserStateRule) -> list[tuple[str, str]]:
+    """(true, fused) state at every grid point of ``g``, unknown arousal (sensor lost) read as low."""
+    return [(pt.truth, fuse("unknown" if pt.lost else pt.arousal, pt.matched, rule)) for pt in g.points]
+
+
 def _bootstrap(per_game: list[tuple[Counter[str], Counter[str]]], n: int = 400) -> dict[str, list[float]]:
     """95 % intervals of the per-state recall, resampling whole games (grid points within a
     game are far from independent)."""
@@ -491,7 +497,9 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
         latencies += g.reaction_latency_s
         how += g.reaction_how
         after_outcome += _after_outcomes(g, rule)
-        start = len(cont)
+        mine = _grid_pairs(g, rule)
+        cont += mine
+        per_game.append(_right_and_total(mine))
         prev_high = False
         prev_truth_high = False
         spell_kind = ""
@@ -520,14 +528,11 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
                 if pred_high and not prev_high:
                     false_highs += 1
             prev_high, prev_truth_high = pred_high, truth_high
-            cont.append((pt.truth, fuse(level, pt.matched, rule)))
             if pt.cause:
                 causes[pt.truth][pt.cause] += 1
             perf_only.append((pt.truth, fuse("unknown", pt.matched, rule)))
         if not spell_hit:
             spells[spell_kind + "_missed"] += 1
-        mine = cont[start:]
-        per_game.append((Counter(t for t, p in mine if t == p), Counter(t for t, _ in mine)))
     all_delays = delays["stressed"] + delays["excited"]
     n_spells = spells["stressed"] + spells["excited"]
     recall = _recall(cont)
@@ -557,7 +562,7 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
         "error_causes": {t: {c: (causes[t][c] / by_truth[t] if by_truth[t] else None) for c in CAUSES}
                          for t in STATES},
         "at_decision_accuracy": _recall(decisions),
-        "at_decision_ci95": _bootstrap([(g.decision_right, g.decision_counts) for g in games]),
+        "at_decision_ci95": _bootstrap([_right_and_total(g.decisions) for g in games]),
         "beats_paper_at_decisions": {s: (v is not None and v > PAPER[s]) for s, v in _recall(decisions).items()},
         "at_decision_overall": (sum(t == p for t, p in decisions) / len(decisions)) if decisions else math.nan,
         "performance_only_accuracy": _recall(perf_only),
@@ -705,12 +710,16 @@ def write_arousal_log(path: str, rows: list[dict[str, Any]], header: dict[str, A
 
 
 def fit_in_two_rounds(profiles: list[str], train_games: int = TRAIN_GAMES, only: frozenset[str] | None = None,
-                      design: str = "binned") -> tuple[ArousalParams, ArousalParams]:
+                      design: str = "binned", rule_rows: list[dict[str, Any]] | None = None,
+                      ) -> tuple[ArousalParams, ArousalParams]:
     """The fitting procedure: fit on the training games played by the rule robot (round 1),
     play the same training seeds again with the round-1 model driving the robot, and refit on
     both logs (round 2; the robot's reading changes what it does and so what the person feels,
-    so the model is refitted on the games it produces too). Returns (round 1, round 2)."""
-    rows = arousal_log(train_games, profiles, only=only)
+    so the model is refitted on the games it produces too). Returns (round 1, round 2).
+
+    ``rule_rows``: the rule robot's log of these games (:func:`arousal_log`), if already made.
+    """
+    rows = list(rule_rows) if rule_rows is not None else arousal_log(train_games, profiles, only=only)
     first = fit_arousal(rows, provenance={"round": 1}, design=design)  # type: ignore[arg-type]
     rows += arousal_log(train_games, profiles, variant=dataclasses.replace(DEFAULT_VARIANT, arousal_params=first),
                         only=only)
@@ -731,11 +740,7 @@ def _block(profiles: list[str], offset: int, n: int, variant: Variant, only: str
 
 
 def _per_game(g: Game, kind: str) -> tuple[Counter[str], Counter[str]]:
-    if kind == "decisions":
-        return g.decision_right, g.decision_counts
-    return (Counter(p.truth for p in g.points if p.truth == fuse("unknown" if p.lost else p.arousal, p.matched,
-                                                                  UserStateRule())),
-            Counter(p.truth for p in g.points))
+    return _right_and_total(g.decisions if kind == "decisions" else _grid_pairs(g, UserStateRule()))
 
 
 def _paired_diff_ci(a: list[Game], b: list[Game], kind: str, n: int = 400) -> dict[str, list[float]]:
@@ -777,9 +782,9 @@ def fitted_evaluation(profiles: list[str], train_games: int = TRAIN_GAMES, eval_
     out of the fit in turn (tested on that profile alone). ``decision`` applies :func:`_adopt`.
     """
     say = progress or (lambda m: None)
-    first, final = fit_in_two_rounds(profiles, train_games)
-    _, compact = fit_in_two_rounds(profiles, train_games, design="compact")
     rows = arousal_log(train_games, profiles)
+    first, final = fit_in_two_rounds(profiles, train_games, rule_rows=rows)
+    _, compact = fit_in_two_rounds(profiles, train_games, design="compact", rule_rows=rows)
     say(f"fitted in two rounds on {train_games} games per profile at offset {TRAIN_SEED_OFFSET}")
     params = {"default": final, "round_1_only": first, "compact": compact,
               "compact_round_1_thresholds_on_grid": fit_arousal(rows, thresholds_on="grid", design="compact"),

@@ -18,6 +18,7 @@ import numpy as np
 
 from services.deliberation.arousal_model import (
     FEATURES, PARAMS_FORMAT, PARAMS_VERSION, ArousalModelError, ArousalParams, Design, design_inputs, design_matrix,
+    probabilities,
 )
 
 
@@ -40,7 +41,7 @@ def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, max_iter: int =
     w = np.zeros(x.shape[1])
     ridge = l2 * np.eye(x.shape[1])
     for _ in range(max_iter):
-        p = 1.0 / (1.0 + np.exp(-np.clip(x @ w, -35.0, 35.0)))
+        p = probabilities(x, w)
         grad = x.T @ (p - y) + l2 * w
         hess = ridge.copy()
         pq = p * (1.0 - p)
@@ -175,7 +176,7 @@ def fit_arousal(rows: list[dict[str, Any]], l2: float = 1.0, thresholds_on: Thre
         for label, use, (xs, ys) in (("grid", use_grid, (x, y)), ("decisions", use_decisions, (xd, yd))):
             if use:
                 sel = (xs[:, mi] > 0.5) == want
-                sets.append((1.0 / (1.0 + np.exp(-np.clip(xs[sel] @ coef, -35.0, 35.0))), ys[sel]))
+                sets.append((probabilities(xs[sel], coef), ys[sel]))
                 used.append(label)
         chosen_on[side] = "+".join(used)
         thresholds[side] = _side_threshold(sets)

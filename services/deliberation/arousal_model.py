@@ -295,9 +295,8 @@ class FittedArousal(_Base):
         if f is None:
             self.probability = None
             return rule_arousal if valid else "unknown"
-        z = float(design_matrix([f], self.params.design, self.params.time_edges_s, self.params.delta_edges_bpm)[0]
-                  @ self._coef)
-        self.probability = p = _sigmoid(z)
+        x = design_matrix([f], self.params.design, self.params.time_edges_s, self.params.delta_edges_bpm)
+        self.probability = p = float(probabilities(x, self._coef)[0])
         threshold = self.params.threshold_matched if f["matched"] else self.params.threshold_unmatched
         return "high" if p > threshold else "low"
 
@@ -327,8 +326,10 @@ def estimator_or_rule(settings: ArousalSettings) -> tuple[ArousalEstimator, str 
         return RuleArousal(), f"arousal model {settings.model!r} refused ({exc}); using the rule"
 
 
-def _sigmoid(z: float) -> float:
-    return 1.0 / (1.0 + math.exp(-z)) if z >= 0 else math.exp(z) / (1.0 + math.exp(z))
+def probabilities(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """P(high arousal) of each row of a design matrix under the logistic coefficients ``coef``
+    (the linear term clipped to +-35, where P is within 1e-15 of 0 or 1)."""
+    return 1.0 / (1.0 + np.exp(-np.clip(x @ coef, -35.0, 35.0)))
 
 
 # -- designs -------------------------------------------------------------------------------------

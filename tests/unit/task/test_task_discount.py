@@ -21,6 +21,7 @@ from services.deliberation.training import (
     make_env,
     write_curves_csv,
 )
+from tests.harness.fake_sweep import run_fake_sweep
 
 DISCOUNTED = LearnerSettings(alpha=0.2, epsilon_decay=0.9, initial_value=1.0, gamma=0.98)
 
@@ -78,16 +79,11 @@ def test_the_discount_sweep_builds_the_same_grid_for_both_learners() -> None:
 
 
 def test_the_discount_sweep_sends_its_undiscounted_bases_to_pass_2(monkeypatch: pytest.MonkeyPatch) -> None:
-    def fake_run(spec: learning.RunSpec) -> learning.RunResult:
+    def score(s: LearnerSettings, seed: int) -> float:
         # a discount does well on seed 100 only; undiscounted does a little better over both seeds
-        s = spec.settings
-        score = 60.0 - 100 * s.gamma if spec.seed == 100 else 50.0 - 200 * (1 - s.gamma) * 10
-        curve = Curve(spec.algorithm, spec.seed, s, episodes=[0, 1], returns=[score, score], entries=[1, 1])
-        return learning.RunResult(spec, curve, None, 0.0)
+        return 60.0 - 100 * s.gamma if seed == 100 else 50.0 - 200 * (1 - s.gamma) * 10
 
-    monkeypatch.setattr(learning, "run_one", fake_run)
-    result = learning.sweep(learning.Plan(), None, lambda _: None, ("maxq", "flat"), learning.discount_grid,
-                            learning.discount_bases)
+    result = run_fake_sweep(monkeypatch, score, learning.discount_grid, learning.discount_bases)
     for algorithm in ("maxq", "flat"):
         finals = [learning.settings_of(row) for row in result[algorithm]["finalists"]]
         assert all(b in finals for b in learning.discount_bases(algorithm))  # type: ignore[arg-type]

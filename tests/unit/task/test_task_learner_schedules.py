@@ -152,19 +152,14 @@ def test_the_refresh_learns_at_the_start_of_an_annealed_alpha() -> None:
 
 def test_the_schedules_sweep_sends_its_bases_to_pass_2(monkeypatch: pytest.MonkeyPatch) -> None:
     """Pass 2 runs the pass-1 best three and every base, and the choice is made among them."""
-    from services.deliberation.training import Curve
+    from tests.harness.fake_sweep import run_fake_sweep
 
-    def fake_run(spec: learning.RunSpec) -> learning.RunResult:
-        s = spec.settings
+    def score(s, seed: int) -> float:
         # the bases do badly on seed 100 and well on 101; a floor of 0.05 does well on both
-        score = 10.0 * s.epsilon_floor * 100 if spec.seed == 100 else 50.0 - 100 * s.epsilon_floor
-        score += 0.0 if s.alpha_decay == 1.0 else -1.0
-        curve = Curve(spec.algorithm, spec.seed, s, episodes=[0, 1], returns=[score, score], entries=[1, 1])
-        return learning.RunResult(spec, curve, None, 0.0)
+        value = 10.0 * s.epsilon_floor * 100 if seed == 100 else 50.0 - 100 * s.epsilon_floor
+        return value + (0.0 if s.alpha_decay == 1.0 else -1.0)
 
-    monkeypatch.setattr(learning, "run_one", fake_run)
-    result = learning.sweep(learning.Plan(), None, lambda _: None, ("maxq", "flat"), learning.schedule_grid,
-                            learning.schedule_bases)
+    result = run_fake_sweep(monkeypatch, score, learning.schedule_grid, learning.schedule_bases)
     for algorithm in ("maxq", "flat"):
         finals = [learning.settings_of(row) for row in result[algorithm]["finalists"]]
         bases = learning.schedule_bases(algorithm)  # type: ignore[arg-type]
