@@ -19,8 +19,11 @@ from tests.harness import System
 from tests.integration.test_whole_game import expected_events, play_one_game
 
 RECORD = (topics.SIM_ACTS, topics.SIM_BOARD, topics.VISION_EVENTS, topics.VISION_BOARD, topics.DELIB_GAME)
-# The demo's speed: at 8x the camera's 30 wall frames per second are ~4 world frames per second.
-TIME_SCALE = "8"
+# Half the demo's speed. Vision analyses frames per *world* second, so at 8x it is asked for 120
+# SIFT frames a wall second and, sharing 2 cores with five other processes, processes far fewer:
+# a card the person turns back after under 2 world seconds (it happens) could fall between the
+# frames it got to. At 4x the same game leaves it twice the wall time per world second.
+TIME_SCALE = "4"
 
 
 @pytest.fixture(scope="module")
