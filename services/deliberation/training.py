@@ -183,9 +183,9 @@ MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0,
                               alpha_decay=0.9985, alpha_floor=0.0, gamma=0.9)
 """MAXQ-Q's stage-1 hyper-parameters."""
 MAXQ_STAGE1_EPISODES = 2000
-"""MAXQ-Q's stage-1 training budget: the one the sweep chose :data:`MAXQ_STAGE1` for (epsilon
-0.02 + 0.98 * 0.995**2000, 0.02 to 4 decimals, and alpha 0.025 + 0.075 * 0.9985**2000, about
-0.029, at the end)."""
+"""MAXQ-Q's stage-1 training budget: the one the sweeps chose :data:`MAXQ_STAGE1` for (at the
+end, epsilon 0.05 + 0.95 * 0.995**2000, 0.05 to 4 decimals, and alpha 0.1 * 0.9985**2000, about
+0.005)."""
 REFRESH_EPISODES = 300
 """Episodes of :func:`refresh_root_values` at the end of stage 1."""
 REFRESH_EPSILON = 0.3
