@@ -16,6 +16,17 @@ from typing import Literal
 Emotion = Literal["happy", "neutral", "sad"]
 
 
+def emotion_for(user_state: str, *, after_match: bool = False, repeated_after_wait: bool = False) -> Emotion:
+    """The emotion the rules above give a coming behaviour (whatever the current emotion)."""
+    if user_state == "stressed":
+        return "happy"
+    if after_match and user_state == "excited":
+        return "happy"
+    if repeated_after_wait:
+        return "sad"
+    return "neutral"
+
+
 @dataclass
 class RobotEmotion:
     """The current emotion and the transition function that moves it."""
@@ -25,14 +36,7 @@ class RobotEmotion:
 
     def next(self, user_state: str, behaviour: str, *, after_match: bool = False, repeated_after_wait: bool = False) -> Emotion:
         """Move to the emotion for the coming behaviour and return it."""
-        if user_state == "stressed":
-            new: Emotion = "happy"
-        elif after_match and user_state == "excited":
-            new = "happy"
-        elif repeated_after_wait:
-            new = "sad"
-        else:
-            new = "neutral"
+        new = emotion_for(user_state, after_match=after_match, repeated_after_wait=repeated_after_wait)
         if new != self.state:
             self.transitions += 1
         self.state = new

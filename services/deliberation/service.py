@@ -30,7 +30,7 @@ from common.service import ServeError, Service, on, serve
 from common.topics import check_robot
 from services.deliberation.brain import RobotBrain
 from services.deliberation.config import DeliberationConfig
-from services.deliberation.emotion import RobotEmotion
+from services.deliberation.emotion import emotion_for
 from services.deliberation.learned import MaxQPolicy, Update, parse_state
 from services.deliberation.policies import POLICIES
 from services.deliberation.policy import RulePolicy
@@ -164,8 +164,8 @@ class DeliberationService(Service):
     @serve(topics.DELIB_POLICY_Q, inline=True)
     def policy_request(self, req: PolicyRequest, env: Envelope | None) -> PolicyReply:
         """What the robot would do for a person in a state, with its emotion and the values behind it."""
+        obs_state = req.state  # read only
         try:
-            obs_state = dict(req.state)
             obs = parse_state(obs_state)
         except ValueError as exc:
             raise ServeError("invalid", str(exc)) from None
@@ -190,9 +190,8 @@ class DeliberationService(Service):
 
             prim = PRIMITIVES[RuleTaskPolicy().act(obs)]
             behaviour, primitive, path, values, personal = prim.behaviour, prim.name, ["rule"], {}, False
-        emotion = RobotEmotion().next(user_state, behaviour,
-                                      after_match=obs_state.get("human_act") == "flip" and obs_state.get("match") == 1,
-                                      repeated_after_wait=behaviour == "instruct.reengage")
+        emotion = emotion_for(user_state, after_match=obs_state.get("human_act") == "flip" and obs_state.get("match") == 1,
+                              repeated_after_wait=behaviour == "instruct.reengage")
         return PolicyReply(user_id=req.user_id, policy=self.policy.name, personal=personal, behaviour=behaviour,
                            primitive=primitive, emotion=emotion, path=path, values=values)
 
