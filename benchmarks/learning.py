@@ -26,6 +26,9 @@ the terms):
    seeds (Welch's 95 % interval on the per-seed test returns: it includes the training
    variance between seeds). An interval that contains 0 means "not significantly different",
    which is not the bar "at least as good".
+5. MAXQ as deployed (informational): each MAXQ agent after stage 1's ``REFRESH_EPISODES``
+   refresh games (none by default), on the evaluation games and the test games, and paired
+   against flat Q there.
 
 The sweep (``--sweep``; ``--learner maxq`` or ``flat`` re-runs one learner's half only, as when
 only MAXQ's task graph changed: every run is deterministic from its seed, so the other half
@@ -94,6 +97,7 @@ from services.deliberation.training import (
     make_agent,
     make_env,
     moving_average,
+    refresh_root_values,
 )
 
 BENCHMARK = "learning"
@@ -222,16 +226,28 @@ class RunResult:
     test: EvalResult | None
     seconds: float
     test_hierarchical_greedy: EvalResult | None = None
+    refreshed_eval: EvalResult | None = None
+    refreshed_test: EvalResult | None = None
 
 
 def run_one(spec: RunSpec) -> RunResult:
-    """Trains one learner (a worker-process entry point)."""
+    """Trains one learner (a worker-process entry point).
+
+    A MAXQ run with test games is also measured as deployed: after stage 1's
+    :func:`refresh_root_values` games (what ``brian train`` and the deliberation service add),
+    on the evaluation games (one point) and the test games. Informational: the bar's figures are
+    the curve's.
+    """
     start = time.perf_counter()
     curve, agent = learning_curve(spec.algorithm, spec.settings, spec.seed, spec.episodes, spec.protocol)
     test = evaluate_agent(agent, make_env(), spec.test_seeds) if spec.test_seeds else None
-    greedy = (evaluate_agent(agent, make_env(), spec.test_seeds, mode="hierarchical_greedy")
-              if spec.test_seeds and spec.algorithm == "maxq" else None)
-    return RunResult(spec, curve, test, time.perf_counter() - start, greedy)
+    greedy = refreshed_eval = refreshed_test = None
+    if spec.test_seeds and spec.algorithm == "maxq":
+        greedy = evaluate_agent(agent, make_env(), spec.test_seeds, mode="hierarchical_greedy")
+        refresh_root_values(agent, spec.seed)  # in place: the other figures are taken already
+        refreshed_eval = evaluate_agent(agent, make_env(), spec.protocol.seeds())
+        refreshed_test = evaluate_agent(agent, make_env(), spec.test_seeds)
+    return RunResult(spec, curve, test, time.perf_counter() - start, greedy, refreshed_eval, refreshed_test)
 
 
 def run_all(specs: Sequence[RunSpec], pool: Any, log: Any) -> list[RunResult]:
@@ -319,6 +335,16 @@ def algorithm_figures(results: Sequence[RunResult], rule_eval_return: float) -> 
     if greedy:
         out["test_return_hierarchical_greedy"] = round(statistics.fmean(t.mean_return for t in greedy), 2)
         out["test_return_hierarchical_greedy_per_seed"] = [round(t.mean_return, 2) for t in greedy]
+    deployed = [r for r in results if r.refreshed_eval is not None and r.refreshed_test is not None]
+    if deployed:
+        out["deployed"] = {  # after the refresh games (see run_one)
+            "eval_return": round(statistics.fmean(r.refreshed_eval.mean_return for r in deployed), 2),
+            "eval_return_per_seed": [round(r.refreshed_eval.mean_return, 2) for r in deployed],
+            "eval_return_before": round(statistics.fmean(r.curve.returns[-1] for r in deployed), 2),
+            "test_return": round(statistics.fmean(r.refreshed_test.mean_return for r in deployed), 2),
+            "test_return_per_seed": [round(r.refreshed_test.mean_return, 2) for r in deployed],
+            "test_undesired": round(statistics.fmean(r.refreshed_test.undesired for r in deployed), 3),
+        }
     return out
 
 
@@ -363,6 +389,9 @@ def figures(plan: Plan, results: Sequence[RunResult], rule_eval: EvalResult, rul
     maxq_tests = [r.test for r in results if r.spec.algorithm == "maxq" and r.test is not None]
     flat_tests = [r.test for r in results if r.spec.algorithm == "flat" and r.test is not None]
     comparison = compare_on_test_games(maxq_tests, flat_tests) if maxq_tests and flat_tests else None
+    deployed_tests = [r.refreshed_test for r in results if r.refreshed_test is not None]
+    if comparison and deployed_tests:
+        comparison["deployed_paired_per_game"] = compare_on_test_games(deployed_tests, flat_tests)["paired_per_game"]
     speedup = (f["episodes_to_converge"] / m["episodes_to_converge"]
                if m["episodes_to_converge"] and f["episodes_to_converge"] else None)
     fig: dict[str, Any] = {
@@ -447,12 +476,21 @@ def render(fig: dict[str, Any], console: Console) -> None:
     console.print(t2)
     console.print("MAXQ in hierarchical-greedy execution on the test games: "
                   f"{_fmt(p['maxq_hierarchical_greedy_return'])}")
+    d = mq.get("deployed")
+    if d:
+        console.print(f"MAXQ as deployed (after stage 1's refresh games; informational): evaluation games "
+                      f"{d['eval_return']:.1f} (last curve point before: {d['eval_return_before']:.1f}), "
+                      f"test games {d['test_return']:.1f}, {d['test_undesired']:.2f} undesired per game")
     c = fig["final_return_comparison"]
     if c:
         g = c["paired_per_game"]
         console.print(f"MAXQ - flat Q, paired over the {g['games']} test games: {g['mean_difference']:+.2f}, 95 % CI "
                       f"[{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}] (MAXQ ahead on {g['maxq_better_games']} games, "
                       f"flat Q on {g['flat_better_games']})")
+        if "deployed_paired_per_game" in c:
+            g = c["deployed_paired_per_game"]
+            console.print(f"MAXQ as deployed - flat Q, paired over the test games: {g['mean_difference']:+.2f}, 95 % CI "
+                          f"[{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}]")
         if "over_seeds" in c:
             o = c["over_seeds"]
             console.print(f"MAXQ - flat Q over seeds (Welch): {o['mean_difference']:+.2f}, 95 % CI "

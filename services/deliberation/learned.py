@@ -164,8 +164,8 @@ def train_stage1(settings: LearnedPolicySettings, seed: int, episodes: int | Non
     The games are those of :func:`services.deliberation.training.learning_curve` for the same
     seed (the environment is seeded once, at the first game), so with the default settings this
     is the seed's MAXQ agent of the learning benchmark (2,000 games) and of ``brian train
-    --episodes 2000``; like ``brian train``'s, it ends with
-    :func:`~services.deliberation.training.refresh_root_values`.
+    --episodes 2000``; like ``brian train``'s, it ends with ``refresh_episodes`` games of
+    :func:`~services.deliberation.training.refresh_root_values` (none by default).
     """
     agent = MaxQAgent(memory_game_graph(), stage1_hparams(settings), seed=seed)
     env = MemoryGameAssistEnv()

@@ -186,8 +186,13 @@ MAXQ_STAGE1_EPISODES = 2000
 """MAXQ-Q's stage-1 training budget: the one the sweeps chose :data:`MAXQ_STAGE1` for (at the
 end, epsilon 0.05 + 0.95 * 0.995**2000, 0.05 to 4 decimals, and alpha 0.1 * 0.9985**2000, about
 0.005)."""
-REFRESH_EPISODES = 300
-"""Episodes of :func:`refresh_root_values` at the end of stage 1."""
+REFRESH_EPISODES = 0
+"""Episodes of :func:`refresh_root_values` at the end of stage 1: none since the discounted
+presets. It was 300, for stage 2's sake, when undiscounted stage-1 policies left the families
+the greedy policy stopped choosing valued 14-16 too low. With :data:`MAXQ_STAGE1` they are
+within 1 of each other without it, and its 300 games at a constant alpha of 0.1 cost the greedy
+policy 17 per game on the learning benchmark's test games (49.8 to 32.6; ``docs/task-graph.md``,
+"The refresh, measured as deployed"), with ``personalisation_games`` 1.0 either way."""
 REFRESH_EPSILON = 0.3
 """The Root's exploration in :func:`refresh_root_values` (the on-line stage's)."""
 REFRESH_SEED_BASE = 3_000_000
@@ -305,6 +310,9 @@ def make_agent(algorithm: Algorithm, settings: LearnerSettings, seed: int,
 def refresh_root_values(agent: MaxQAgent, seed: int, episodes: int = REFRESH_EPISODES,
                         epsilon: float = REFRESH_EPSILON) -> MaxQAgent:
     """Bring the Root's value of every behaviour family up to date with the trained policy.
+
+    Stage 1 no longer runs it by default (:data:`REFRESH_EPISODES` is 0, which says why); what
+    follows is why it was added, for undiscounted stage-1 policies.
 
     Exploration decays to almost nothing by about episode 600 while the policy keeps improving,
     and MAXQ-Q updates ``C(Root, s, family)`` only when that family is played in ``s``. So the

@@ -193,3 +193,31 @@ def test_maxq_is_evaluated_in_either_execution_mode_on_the_same_games() -> None:
     assert evaluate_agent(agent, env, seeds) == recursive  # seeded games, no learning: the same play
     greedy = evaluate_agent(agent, env, seeds, mode="hierarchical_greedy")
     assert len(greedy.returns) == 2 and agent.episodes_trained == 10
+
+
+def test_a_maxq_run_is_also_measured_as_deployed_after_the_refresh_games(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[tuple[str, object]] = []
+    real_refresh, real_evaluate = learning.refresh_root_values, learning.evaluate_agent
+
+    def refresh(agent, seed, **kw):
+        calls.append(("refresh", seed))
+        return real_refresh(agent, seed, episodes=3)
+
+    def evaluate(agent, env, seeds, **kw):
+        calls.append(("evaluate", tuple(seeds)))
+        return real_evaluate(agent, env, seeds, **kw)
+
+    monkeypatch.setattr(learning, "refresh_root_values", refresh)
+    monkeypatch.setattr(learning, "evaluate_agent", evaluate)
+    protocol = EvalProtocol(every=5, games=2, seed_base=500)
+    settings = LearnerSettings(alpha=0.2, epsilon_decay=0.9, initial_value=1.0)
+    maxq = learning.run_one(learning.RunSpec("maxq", settings, 4, 10, protocol, test_seeds=(900, 901)))
+    # the curve's agent is tested first, then refreshed with the run's seed, then tested again
+    assert calls[-3:] == [("refresh", 4), ("evaluate", (500, 501)), ("evaluate", (900, 901))]
+    assert maxq.refreshed_eval is not None and len(maxq.refreshed_test.returns) == 2
+    flat = learning.run_one(learning.RunSpec("flat", settings, 4, 10, protocol, test_seeds=(900, 901)))
+    assert flat.refreshed_eval is None and flat.refreshed_test is None
+    figures = learning.algorithm_figures([maxq], rule_eval_return=0.0)["deployed"]
+    assert figures["test_return"] == pytest.approx(round(maxq.refreshed_test.mean_return, 2))
+    assert figures["eval_return_before"] == pytest.approx(round(maxq.curve.returns[-1], 2))
+    assert "deployed" not in learning.algorithm_figures([flat], rule_eval_return=0.0)
