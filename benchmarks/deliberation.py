@@ -195,6 +195,8 @@ def _personalisation(console: Console, settings: LearnedPolicySettings, stage1: 
         "personalisation_settled": f["settled"],
         "personalisation_games_by_person": f["games_by_person"],
         "personalisation_stressed_share": f["stressed_share"],
+        "personalisation_task_return": f["task_return"],
+        "personalisation_undesired": f["undesired"],
         "personalisation_choices": f["choices"],
         "personalisation_games_per_person": games,
         "personalisation_seeds": f["seeds"],

@@ -80,7 +80,14 @@ class LearnedPolicySettings(Section):
             a person's values (stage 2) are learned with the discount of the stage-1 policy
             they start from.
         online: Learn on-line, per person (stage 2).
-        explore_epsilon: Exploration of levels 0-2 while the person is stressed (else greedy).
+        explore_epsilon: Exploration while the person is stressed (else greedy), at the levels
+            ``explore_levels`` names.
+        explore_levels: How many levels from the Root explore: 1 (the default), the Root only,
+            which behaviour family to try; 3, also which behaviour and which line, as stage 1
+            explores. Relief is learned per family, and a random line within a family is often
+            wrong for the situation: exploring three levels tripled the undesired actions of a
+            person's games (about 5.5 a game against 2.3 for stage 1 alone), the Root alone
+            added about 1 (``docs/deliberation.md``), with people personalised as fast.
         alpha: Stage-2 learning rate of the person's task values (the MAXQ tables); the task
             values are as noisy on-line as off-line, so by default stage 1's.
         relief_prior_weight: How many of the person's own outcomes the prior of a relief value
@@ -119,6 +126,7 @@ class LearnedPolicySettings(Section):
     stage1_gamma: float = Field(default=MAXQ_STAGE1.gamma, gt=0, le=1)
     online: bool = True
     explore_epsilon: float = Field(default=0.3, ge=0, le=1)
+    explore_levels: int = Field(default=1, ge=1, le=3)
     alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
     relief_prior_weight: float = Field(default=1.0, gt=0)
     relief_reward: float = Field(default=20.0, ge=0)
@@ -151,9 +159,10 @@ def stage2_hparams(settings: LearnedPolicySettings, initial_value: float | None 
         gamma: The stage-1 policy's discount (default: the configured stage-1 one): a person's
             values go on from stage 1's, so they are learned with the same discount.
     """
-    eps = Schedule.constant(settings.explore_epsilon)
+    eps, greedy = Schedule.constant(settings.explore_epsilon), Schedule.constant(0.0)
+    levels = (eps,) * settings.explore_levels + (greedy,) * (4 - settings.explore_levels)
     init = settings.stage1_initial_value if initial_value is None else initial_value
-    return MaxQHParams(alpha=Schedule.constant(settings.alpha), epsilon_by_level=(eps, eps, eps, Schedule.constant(0.0)),
+    return MaxQHParams(alpha=Schedule.constant(settings.alpha), epsilon_by_level=levels,
                        initial_value=init, gamma=settings.stage1_gamma if gamma is None else gamma)
 
 

@@ -158,6 +158,8 @@ class PersonalisationRun:
         choices: The family their policy prefers in the probe situation after each game.
         games_to_personalise: See :func:`personalise`.
         stressed_share: Per game, the share of interactions the person began truly stressed.
+        task_return: Per game, the paper's task reward (the relief reward left out).
+        undesired: Per game, the robot's undesired actions.
     """
 
     profile: str
@@ -165,6 +167,8 @@ class PersonalisationRun:
     choices: list[str]
     games_to_personalise: int | None
     stressed_share: list[float] = field(default_factory=list)
+    task_return: list[float] = field(default_factory=list)
+    undesired: list[int] = field(default_factory=list)
 
 
 def preferred_family(policy: MaxQPolicy, user: str) -> str:
@@ -186,32 +190,39 @@ def personalise(policy: MaxQPolicy, profile: str, games: int, seed: int, hold: i
     user = f"{profile}-{seed}"
     choices: list[str] = []
     stressed: list[float] = []
+    returns: list[float] = []
+    undesired: list[int] = []
     for game in range(games):
         policy.begin_game("sim", user, None)
         obs, _ = env.reset(seed=seed * 1000 + game)
         heart = SimulatedHeart(env, person, seed=7_000_003 * seed + game)
         heart.advance(0.0)
         done = False
-        steps = tense = 0
+        steps = tense = wrong = 0
+        task = 0.0
         while not done:
             choice = policy.choose(situation_of(obs, arousal_rise_bpm=heart.rise()))
             assert choice is not None and choice.primitive is not None
             tense += env.true_user_state() == "stressed"
             steps += 1
             heart.behaviour(A[choice.primitive])
-            obs, _, terminated, truncated, info = env.step(A[choice.primitive])
+            obs, reward, terminated, truncated, info = env.step(A[choice.primitive])
+            task += reward - (env.relief_reward if info["relieved"] and env.reward_mode == "stage2" else 0.0)
+            wrong += info["undesired"]
             heart.interaction_took(info["duration"])
             done = terminated or truncated
         policy.end_game("sim", completed=terminated)
         choices.append(preferred_family(policy, user))
         stressed.append(tense / steps)
+        returns.append(task)
+        undesired.append(wrong)
     want = PREFERENCES[profile]
     settled = None
     for i in range(len(choices) - hold + 1):
         if all(c == want for c in choices[i:]):
             settled = i + 1
             break
-    return PersonalisationRun(profile, want, choices, settled, stressed)
+    return PersonalisationRun(profile, want, choices, settled, stressed, returns, undesired)
 
 
 def new_policy(settings: LearnedPolicySettings, data_dir, seed: int) -> MaxQPolicy:
@@ -238,12 +249,15 @@ def personalisation_figures(settings: LearnedPolicySettings, data_dir, seeds: Se
         seed), ``median_games`` (per profile, the median over seeds, a run that never settled
         counting as later than any; None unless more than half settle), ``settled`` (per
         profile, seeds that settled), ``personalisation_games`` (the largest of the medians,
-        None if a profile has none), ``choices`` (per profile and seed, one letter per game) and
-        ``stressed_share`` (per profile, stage 1 alone and on-line).
+        None if a profile has none), ``choices`` (per profile and seed, one letter per game),
+        ``stressed_share``, ``task_return`` and ``undesired`` (per profile, stage 1 alone and
+        on-line, per game over the last ``tail`` games: what personalising costs the game).
     """
     by_person: dict[str, list[int | None]] = {}
     choices: dict[str, list[str]] = {}
     stressed: dict[str, dict[str, float]] = {}
+    task_return: dict[str, dict[str, float]] = {}
+    undesired: dict[str, dict[str, float]] = {}
     for profile in PREFERENCES:
         runs = [personalise(new_policy(settings, data_dir, seed), profile, games, seed, hold) for seed in seeds]
         frozen = settings.model_copy(update={"online": False})
@@ -254,6 +268,10 @@ def personalisation_figures(settings: LearnedPolicySettings, data_dir, seeds: Se
             "stage1": round(statistics.fmean(x for r in base for x in r.stressed_share[-tail:]), 3),
             "online": round(statistics.fmean(x for r in runs for x in r.stressed_share[-tail:]), 3),
         }
+        task_return[profile] = {name: round(statistics.fmean(x for r in rs for x in r.task_return[-tail:]), 1)
+                                for name, rs in (("stage1", base), ("online", runs))}
+        undesired[profile] = {name: round(statistics.fmean(x for r in rs for x in r.undesired[-tail:]), 2)
+                              for name, rs in (("stage1", base), ("online", runs))}
     medians: dict[str, float | None] = {}
     for profile, games_needed in by_person.items():
         known = sorted(g for g in games_needed if g is not None)
@@ -263,4 +281,5 @@ def personalisation_figures(settings: LearnedPolicySettings, data_dir, seeds: Se
     overall = None if any(m is None for m in medians.values()) else max(medians.values())
     return {"personalisation_games": overall, "median_games": medians, "games_by_person": by_person,
             "settled": {p: f"{sum(g is not None for g in v)}/{len(v)}" for p, v in by_person.items()},
-            "choices": choices, "stressed_share": stressed, "games": games, "seeds": list(seeds)}
+            "choices": choices, "stressed_share": stressed, "task_return": task_return, "undesired": undesired,
+            "games": games, "seeds": list(seeds)}

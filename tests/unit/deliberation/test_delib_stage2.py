@@ -141,6 +141,32 @@ def test_on_line_learning_keeps_the_help_relieved_person_out_of_stress_more(stag
     assert share_online < share_alone - 0.03, (share_online, share_alone)
 
 
+def test_stage_2_explores_which_family_only_unless_told_to_explore_lower_levels() -> None:
+    from services.deliberation.learned import stage2_hparams
+
+    root_only = stage2_hparams(LearnedPolicySettings())
+    assert [e.start for e in root_only.epsilon_by_level] == [0.3, 0.0, 0.0, 0.0]
+    three = stage2_hparams(LearnedPolicySettings(explore_levels=3, explore_epsilon=0.2))
+    assert [e.start for e in three.epsilon_by_level] == [0.2, 0.2, 0.2, 0.0]
+    with pytest.raises(ValueError):
+        LearnedPolicySettings(explore_levels=4)
+
+
+def test_personalising_costs_few_undesired_actions(stage1_policy: Path, tmp_path: Path) -> None:
+    """Exploring when stressed tries other behaviour families; it must not turn the game into noise.
+
+    Exploring the 1st and 2nd levels too (a random behaviour and line within the family) made
+    about 5.5 undesired actions a game against stage 1's 2.3; the Root alone about 3.
+    """
+    for profile in ("relieved_by_help", "relieved_by_instruction"):
+        online = _runs(stage1_policy, tmp_path, profile)
+        alone = _runs(stage1_policy, tmp_path, profile, online=False)
+        late = slice(HANDFUL // 2, None)
+        wrong_online = statistics.fmean(x for r in online for x in r.undesired[late])
+        wrong_alone = statistics.fmean(x for r in alone for x in r.undesired[late])
+        assert wrong_online < wrong_alone + 2.0, (profile, wrong_online, wrong_alone)
+
+
 def test_a_persons_values_are_their_own_and_survive_a_reload(stage1_policy: Path, tmp_path: Path) -> None:
     settings = LearnedPolicySettings(stage1_file=stage1_policy)
     policy = new_policy(settings, tmp_path, seed=7)
