@@ -88,6 +88,13 @@ class LearnedPolicySettings(Section):
             wrong for the situation: exploring three levels tripled the undesired actions of a
             person's games (about 5.5 a game against 2.3 for stage 1 alone), the Root alone
             added about 1 (``docs/deliberation.md``), with people personalised as fast.
+        explore_margin: Exploring at the Root tries only the families whose choice value is
+            within this of the best (None: every applicable family). 10 is half of what an
+            undesired line costs: a family the robot's own values put that far below the others
+            is one they predict to be wrong here, and not worth trying on a stressed person.
+            With it a person's games had as many undesired actions as stage 1's alone, against
+            about one more a game without it, and people were personalised as fast
+            (``docs/deliberation.md``).
         alpha: Stage-2 learning rate of the person's task values (the MAXQ tables); the task
             values are as noisy on-line as off-line, so by default stage 1's.
         relief_prior_weight: How many of the person's own outcomes the prior of a relief value
@@ -127,6 +134,7 @@ class LearnedPolicySettings(Section):
     online: bool = True
     explore_epsilon: float = Field(default=0.3, ge=0, le=1)
     explore_levels: int = Field(default=1, ge=1, le=3)
+    explore_margin: float | None = Field(default=10.0, ge=0)
     alpha: float = Field(default=MAXQ_STAGE1.alpha, gt=0, le=1)
     relief_prior_weight: float = Field(default=1.0, gt=0)
     relief_reward: float = Field(default=20.0, ge=0)
@@ -271,12 +279,17 @@ class PersonAgent(MaxQAgent):
             proves itself).
         relief: Stored relief values by family.
         relief_n: Stored counts of the outcomes behind them.
+        explore_margin: When exploring at the Root, try only the families whose choice value
+            (``V + C~`` with the relief value) is within this of the best; None: every
+            applicable family.
     """
 
     def __init__(self, graph, hparams: MaxQHParams, seed: int, relief_prior: float,
-                 relief: dict[str, float] | None = None, relief_n: dict[str, float] | None = None) -> None:
+                 relief: dict[str, float] | None = None, relief_n: dict[str, float] | None = None,
+                 explore_margin: float | None = None) -> None:
         super().__init__(graph, hparams, seed=seed)
         self.relief_prior = relief_prior
+        self.explore_margin = explore_margin
         self.relief = RecordingDict()
         self.relief_n = RecordingDict()
         for family, value in (relief or {}).items():
@@ -285,6 +298,15 @@ class PersonAgent(MaxQAgent):
             dict.__setitem__(self.relief_n, family, n)
         self._family_of = {prim: family for family in graph.tasks[graph.root].children
                            for prim in _primitives_under(graph, family)}
+
+    def exploration_children(self, task: str, state: Any, children: list[str]) -> list[str]:
+        """At the Root, the families within ``explore_margin`` of the best choice value (see
+        :class:`LearnedPolicySettings`); everywhere else, and without a margin, every child."""
+        if self.explore_margin is None or task != self.graph.root:
+            return children
+        values = [self.q(task, state, c, inside=True) for c in children]
+        best = max(values)
+        return [c for c, v in zip(children, values) if v >= best - self.explore_margin]
 
     def family_of(self, primitive: str) -> str:
         """The behaviour family (Root child) a primitive belongs to."""
@@ -418,7 +440,7 @@ class MaxQPolicy:
         agent = PersonAgent(self.graph, stage2_hparams(self.settings, self.stage1.hparams.initial_value,
                                                          self.stage1.hparams.gamma),
                             seed=self.seed, relief_prior=self.settings.relief_reward, relief=relief,
-                            relief_n=relief_n)
+                            relief_n=relief_n, explore_margin=self.settings.explore_margin)
         agent.restore(tables, self.stage1.episodes_trained, dict(self.stage1.visits))
         if user_id is not None:
             self._cache[user_id] = agent

@@ -442,6 +442,15 @@ class MaxQAgent:
 
     # -- extension point -----------------------------------------------------------------------
 
+    def exploration_children(self, task: str, state: Any, children: list[str]) -> list[str]:
+        """The children an exploratory choice of ``task`` in ``state`` draws from, uniformly.
+
+        The base class draws from every applicable child (``children``, in graph order). A
+        subclass may narrow the draw, e.g. to children its own values do not predict to be
+        harmful; it must return a non-empty sublist of ``children``.
+        """
+        return children
+
     @property
     def choice_bonus_tasks(self) -> frozenset[str]:
         """The tasks at which :meth:`choice_bonus` is added to the choice (none here; read once, when
@@ -744,7 +753,8 @@ class MaxQAgent:
         if explore:
             epsilon = self.epsilon(task.name)
             if epsilon > 0.0 and self._rng.random() < epsilon:
-                return children[int(self._rng.integers(len(children)))]
+                pool = self.exploration_children(task.name, state, children)
+                return pool[int(self._rng.integers(len(pool)))]
         return self._evaluate(task.name, state, {})[2]
 
     def _update_primitive(self, primitive: Primitive, state: Any, reward: float) -> None:

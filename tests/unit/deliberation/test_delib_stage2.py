@@ -156,7 +156,8 @@ def test_personalising_costs_few_undesired_actions(stage1_policy: Path, tmp_path
     """Exploring when stressed tries other behaviour families; it must not turn the game into noise.
 
     Exploring the 1st and 2nd levels too (a random behaviour and line within the family) made
-    about 5.5 undesired actions a game against stage 1's 2.3; the Root alone about 3.
+    about 5.5 undesired actions a game against stage 1's 2.3; every family at the Root about 3;
+    only the families within the exploration margin about as many as stage 1.
     """
     for profile in ("relieved_by_help", "relieved_by_instruction"):
         online = _runs(stage1_policy, tmp_path, profile)
@@ -164,7 +165,22 @@ def test_personalising_costs_few_undesired_actions(stage1_policy: Path, tmp_path
         late = slice(HANDFUL // 2, None)
         wrong_online = statistics.fmean(x for r in online for x in r.undesired[late])
         wrong_alone = statistics.fmean(x for r in alone for x in r.undesired[late])
-        assert wrong_online < wrong_alone + 2.0, (profile, wrong_online, wrong_alone)
+        assert wrong_online < wrong_alone + 0.75, (profile, wrong_online, wrong_alone)
+
+
+def test_exploring_skips_the_families_the_persons_values_put_far_below_the_best(policy: MaxQPolicy) -> None:
+    agent = policy.person_agent("ida")
+    obs = parse_state(PROBE)  # a stressed mismatch: Celebrate is valued about 20 below the others
+    root = agent.graph.root
+    families = list(agent.graph.tasks[root].children)
+    values = {f: agent.q(root, obs, f, inside=True) for f in families}
+    best = max(values.values())
+    pool = agent.exploration_children(root, obs, families)
+    assert pool == [f for f in families if values[f] >= best - 10.0]
+    assert "Celebrate" not in pool and len(pool) >= 2
+    assert agent.exploration_children("Help", obs, ["a", "b"]) == ["a", "b"]  # below the Root: all
+    agent.explore_margin = None
+    assert agent.exploration_children(root, obs, families) == families
 
 
 def test_a_persons_values_are_their_own_and_survive_a_reload(stage1_policy: Path, tmp_path: Path) -> None:

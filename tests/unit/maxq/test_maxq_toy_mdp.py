@@ -120,6 +120,25 @@ def test_default_exploration_is_one_down_to_level_two_and_greedy_at_level_three(
         MaxQAgent(four_level_graph(), MaxQHParams(epsilon_by_task=(("Nope", per_visit),)))
 
 
+def test_an_exploratory_choice_draws_only_from_the_children_a_subclass_allows() -> None:
+    allowed: dict[str, list[str]] = {}
+
+    class Narrow(MaxQAgent):
+        def exploration_children(self, task, state, children):
+            allowed[task] = list(children)
+            return children[-1:]  # only the last applicable child
+
+    always = MaxQHParams(epsilon_by_level=(Schedule.constant(1.0),))
+    agent = Narrow(fetch_task_graph(LENGTH), always, SEED)
+    controller = agent.start((0, 0, 1), learn=False, explore=True)
+    controller.act()
+    stack = controller.call_stack
+    for parent, child in zip(stack, stack[1:]):
+        assert child == allowed[parent][-1]
+    # the base class draws from every applicable child
+    assert MaxQAgent(fetch_task_graph(LENGTH)).exploration_children("Root", (0, 0, 1), ["a", "b"]) == ["a", "b"]
+
+
 def test_epsilon_decays_per_episode_or_per_visit() -> None:
     env = FetchCorridorEnv(LENGTH)
     per_visit = Schedule.exponential(1.0, 0.0, 0.5, ScheduleUnit.VISIT)
