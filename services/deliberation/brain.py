@@ -11,8 +11,11 @@ to the outcome: the reaction is held for ``outcome_settle_s`` while a heart rate
 (:func:`~services.deliberation.user_state.reaction_delay_s`), or until a heart-rate sample reads
 high (``outcome_settle_on_high``: the heart has responded), and chosen at once if the person
 acts first (before their act is handled, on the board as the round left it), if the sensor is
-lost meanwhile, or if there is no heart rate at all. A game that ends meanwhile drops it, as
-it drops a situation queued behind a behaviour: the closing line answers the last pair.
+lost meanwhile, or if there is no heart rate at all. If their act is what the round asks of
+them (the cards turned back after a mismatch, the pair taken after a match), the act's
+situation answers both (``Situation.after_round``), so the robot never asks for what was just
+done. A game that ends meanwhile drops it, as it drops a situation queued behind a behaviour:
+the closing line answers the last pair.
 """
 
 from __future__ import annotations
@@ -44,6 +47,8 @@ log = logging.getLogger(__name__)
 
 FIXED_TRIGGERS = ("game_start", "game_over", "clarify")
 _REQUEST_ACTS = {"recall": "ask_recall", "identify": "ask_identify", "localise": "ask_localise", "help": "ask_help"}
+_FOLLOW_UP = {"round_mismatched": "cards_flipped_back", "round_matched": "pair_removed"}
+"""A round's outcome -> the card event that does what the round asks of the person."""
 
 
 class RobotBrain:
@@ -168,6 +173,12 @@ class RobotBrain:
         if g is None:
             return
         held = self._take_held()  # the person acted first: react to the round on the board it left
+        after_round = None
+        if held is not None and _FOLLOW_UP.get(held.trigger) == ev.event:
+            # They did what the round asks (turned the cards back, took the pair) before the robot
+            # reacted: one reaction, to the board they left, knowing the round, rather than one
+            # to the round's board (which may tell them to do what they just did) and another.
+            after_round, held = held.trigger, None
         outcome = g.view.apply(ev)
         self._person_acted()
         self._cancel(("_second_card",))
@@ -193,9 +204,9 @@ class RobotBrain:
             self._second_card = self.host.call_later(
                 self.host.clock.wall_delay(self.settings.second_card_wait_s), self._one_up)
         elif ev.event == "cards_flipped_back":
-            self._situation("flipped_back", human_act="flip_back")
+            self._situation("flipped_back", human_act="flip_back", after_round=after_round)
         elif ev.event == "pair_removed":
-            self._situation("removed", human_act="remove")
+            self._situation("removed", human_act="remove", after_round=after_round)
 
     def board(self, cells: list) -> None:
         """A board snapshot: catch up on anything the events missed."""
@@ -368,15 +379,17 @@ class RobotBrain:
             return bool(face) and any(c not in view.face_up for c in view.cells_of(face))
         return True
 
-    def _situation(self, trigger: str, request: Request | None = None, human_act: str = "none") -> None:
-        self._submit(self._make_situation(trigger, request, human_act))
+    def _situation(self, trigger: str, request: Request | None = None, human_act: str = "none",
+                   after_round: str | None = None) -> None:
+        self._submit(self._make_situation(trigger, request, human_act, after_round))
 
-    def _make_situation(self, trigger: str, request: Request | None = None, human_act: str = "none") -> Situation:
+    def _make_situation(self, trigger: str, request: Request | None = None, human_act: str = "none",
+                        after_round: str | None = None) -> Situation:
         g = self.game
         assert g is not None
         return Situation(trigger, len(g.view.face_up), g.view.face_up_match, g.user_state, request,
                          g.idle_repeats, g.view.pairs_found, human_act=human_act,
-                         answer_known=self._answer_known(request), robot=self.robot)
+                         answer_known=self._answer_known(request), robot=self.robot, after_round=after_round)
 
     def _submit(self, s: Situation) -> None:
         """Decide on ``s`` now, or keep it for when the current behaviour ends."""

@@ -29,6 +29,9 @@ class Situation:
         arousal_rise_bpm: The person's heart rate above their baseline when the situation is
             decided (physio's ``delta_bpm``), or None without a valid reading and a baseline.
             Only the learned policy's graded relief signal reads it.
+        after_round: For ``flipped_back`` and ``removed``: the round (``round_matched`` or
+            ``round_mismatched``) the person followed up before the robot had reacted to it, so
+            that this one reaction answers both; else None.
     """
 
     trigger: str
@@ -42,6 +45,7 @@ class Situation:
     answer_known: bool = False
     robot: str = ""
     arousal_rise_bpm: float | None = None
+    after_round: str | None = None
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,10 @@ class RulePolicy:
             if s.request.intent == "done":
                 return Choice("encourage")
             return None
+        if s.after_round == "round_matched":  # the pair is already off the board: still celebrate
+            return Choice("celebrate")
+        if s.after_round == "round_mismatched":  # already turned back: no instruction to do it
+            return Choice("encourage") if s.user_state == "stressed" else None
         if s.trigger == "round_matched":
             return Choice("celebrate")
         if s.trigger == "round_mismatched":

@@ -117,17 +117,50 @@ def test_reacting_at_once_reads_the_state_before_the_heart_moved() -> None:
     assert game.host.settle_timers() == []
 
 
-def test_the_person_acting_first_gets_the_round_reacted_to_before_their_act() -> None:
+def test_turning_the_cards_back_before_the_reaction_gets_one_reaction_knowing_the_round() -> None:
+    # Not "turn both cards face down" to someone who just did, then a second reaction.
     game = Game(outcome_settle_on_high=False)
     game.mismatch()
+    game.heart("high")  # stressed by the mismatch; the reaction is still held (no early end on high)
+    assert game.host.settle_timers()
     game.back(0, 1)  # flipped back before the settle time
-    (reaction,) = game.reactions()
-    assert reaction.trigger == "round_mismatched"
-    assert game.host.settle_timers() == []
+    assert game.reactions() == [] and game.host.settle_timers() == []
+    last = game.host.decisions()[-1]
+    assert (last.trigger, last.behaviour, last.user_state) == ("flipped_back", "encourage", "stressed")
     g = game.brain.game
-    assert g is not None and g.pending is not None and g.pending.trigger == "flipped_back"  # next, in order
-    game.end_behaviour()
-    assert [d.trigger for d in game.host.decisions()][-1] == "round_mismatched"  # flipped_back: rule says nothing
+    assert g is not None and g.pending is None  # nothing queued behind it
+
+    calm = Game(outcome_settle_on_high=False)
+    calm.mismatch()
+    before = len(calm.host.decisions())
+    calm.back(0, 1)  # not stressed: the rule's reaction to the round was the instruction, now done
+    assert len(calm.host.decisions()) == before and calm.host.settle_timers() == []
+
+
+def test_the_situation_tells_the_policy_which_round_the_act_followed() -> None:
+    seen = []
+    game = Game(outcome_settle_on_high=False)
+    game.brain.host.policy.choose = lambda s: seen.append(s)  # type: ignore[method-assign]
+    game.mismatch()
+    game.back(0, 1)
+    assert [(s.trigger, s.after_round, s.face_up) for s in seen] == [("flipped_back", "round_mismatched", 0)]
+    game.flip(0)
+    game.flip(2)  # a match, held
+    game.states[0] = game.states[2] = "empty"
+    game._event("pair_removed", [0, 2])
+    assert [(s.trigger, s.after_round) for s in seen[1:]] == [("removed", "round_matched")]
+
+
+def test_the_rule_policy_celebrates_a_pair_taken_before_it_reacted() -> None:
+    from services.deliberation.policy import Situation
+
+    rule = RulePolicy()
+    taken = Situation("removed", 0, False, "excited", after_round="round_matched")
+    assert rule.choose(taken).behaviour == "celebrate"
+    assert rule.choose(Situation("removed", 0, False, "excited")) is None
+    turned = Situation("flipped_back", 0, False, "stressed", after_round="round_mismatched")
+    assert rule.choose(turned).behaviour == "encourage"
+    assert rule.choose(Situation("flipped_back", 0, False, "neutral", after_round="round_mismatched")) is None
 
 
 def test_a_question_during_the_wait_is_answered_after_the_reaction() -> None:
