@@ -92,6 +92,7 @@ from typing import Any
 
 from benchmarks._util import machine_info, percentile
 from common.game import Board
+from common.game.moves import FlipBack, RemovePair
 from common.sim import QUESTION_INTENTS, PersonProfile, RobotAct, SimulatedPerson, available_profiles, load_profile
 from services.deliberation.clarification import Request
 from services.deliberation.policy import RulePolicy, Situation
@@ -309,16 +310,22 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         if choice is not None:
             robot_do(t + (ANSWER_DELAY_S if situation.trigger == "request" else 0.0), choice.behaviour)
 
-    def react(t: float, how: str) -> None:
-        # Deliberation's held round reaction, judged now (brain._take_held / _settled).
+    def react(t: float, how: str, follow_up: str | None = None) -> None:
+        # Deliberation's held round reaction, judged now (brain._take_held / _settled). When the
+        # person's act does what the round asks (``follow_up``), the brain answers both with the
+        # act's situation, knowing the round (``Situation.after_round``).
+        since = held.since_s
         trigger = held.take()
         if trigger is None:
             return
         state = fuse("unknown" if lost else arousal, held_matched, rule)
         game.reactions.append((person.true_state(t), state))
-        game.reaction_latency_s.append(t - held.since_s)
+        game.reaction_latency_s.append(t - since)
         game.reaction_how[how] += 1
-        decide(t, Situation(trigger, 2, held_matched, state, pairs_found=board.pairs_removed))
+        if follow_up is not None:
+            decide(t, Situation(follow_up, 0, False, state, pairs_found=board.pairs_removed, after_round=trigger))
+        else:
+            decide(t, Situation(trigger, 2, held_matched, state, pairs_found=board.pairs_removed))
 
     def person_acts(t: float) -> None:
         nonlocal last_person_act, idle_repeats, n_rounds, held_matched
@@ -328,7 +335,7 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                     held.drop()
                     game.reaction_how["dropped_game_over"] += 1
                 else:
-                    react(act.t, "person_acted")
+                    react(act.t, "person_acted", _follow_up(held.trigger, act))
             last_person_act, idle_repeats = act.t, 0
             if act.kind == "say" and act.utterance is not None:
                 intent = act.utterance.intent
@@ -427,6 +434,17 @@ def _precision(pairs: list[tuple[str, str]]) -> dict[str, float | None]:
 def _right_and_total(pairs: list[tuple[str, str]]) -> tuple[Counter[str], Counter[str]]:
     """Per true state: how many of the (true, read) pairs read it right, and how many there are."""
     return Counter(t for t, p in pairs if t == p), Counter(t for t, _ in pairs)
+
+
+def _follow_up(held_trigger: str | None, act) -> str | None:
+    """The situation a person's act makes when it does what the held round asks (the brain's
+    ``_FOLLOW_UP``): turning the cards back after a mismatch, taking the pair after a match."""
+    move = act.move if act.kind == "move" else None
+    if held_trigger == "round_mismatched" and isinstance(move, FlipBack):
+        return "flipped_back"
+    if held_trigger == "round_matched" and isinstance(move, RemovePair):
+        return "removed"
+    return None
 
 
 def _grid_pairs(g: Game, rule: UserStateRule) -> list[tuple[str, str]]:
