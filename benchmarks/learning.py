@@ -27,8 +27,8 @@ the terms):
    variance between seeds). An interval that contains 0 means "not significantly different",
    which is not the bar "at least as good".
 5. MAXQ as deployed (informational): each MAXQ agent after stage 1's ``REFRESH_EPISODES``
-   refresh games (none by default), on the evaluation games and the test games, and paired
-   against flat Q there.
+   refresh games, on the evaluation games and the test games, and paired against flat Q there;
+   not played with no refresh games (the default), when the deployed agent is the curve's.
 
 The sweep (``--sweep``; ``--learner maxq`` or ``flat`` re-runs one learner's half only, as when
 only MAXQ's task graph changed: every run is deterministic from its seed, so the other half
@@ -86,6 +86,7 @@ from services.deliberation.training import (
     CONVERGENCE_WINDOW,
     FLAT_STAGE1,
     MAXQ_STAGE1,
+    REFRESH_EPISODES,
     Algorithm,
     Curve,
     EvalProtocol,
@@ -236,7 +237,8 @@ def run_one(spec: RunSpec) -> RunResult:
     A MAXQ run with test games is also measured as deployed: after stage 1's
     :func:`refresh_root_values` games (what ``brian train`` and the deliberation service add),
     on the evaluation games (one point) and the test games. Informational: the bar's figures are
-    the curve's.
+    the curve's. With no refresh games (the default) the deployed agent is the curve's, so
+    nothing more is played.
     """
     start = time.perf_counter()
     curve, agent = learning_curve(spec.algorithm, spec.settings, spec.seed, spec.episodes, spec.protocol)
@@ -244,9 +246,10 @@ def run_one(spec: RunSpec) -> RunResult:
     greedy = refreshed_eval = refreshed_test = None
     if spec.test_seeds and spec.algorithm == "maxq":
         greedy = evaluate_agent(agent, make_env(), spec.test_seeds, mode="hierarchical_greedy")
-        refresh_root_values(agent, spec.seed)  # in place: the other figures are taken already
-        refreshed_eval = evaluate_agent(agent, make_env(), spec.protocol.seeds())
-        refreshed_test = evaluate_agent(agent, make_env(), spec.test_seeds)
+        if REFRESH_EPISODES:
+            refresh_root_values(agent, spec.seed)  # in place: the other figures are taken already
+            refreshed_eval = evaluate_agent(agent, make_env(), spec.protocol.seeds())
+            refreshed_test = evaluate_agent(agent, make_env(), spec.test_seeds)
     return RunResult(spec, curve, test, time.perf_counter() - start, greedy, refreshed_eval, refreshed_test)
 
 

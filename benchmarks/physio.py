@@ -100,7 +100,7 @@ from services.deliberation.config import DeliberationSettings
 from services.deliberation.arousal_fit import fit_arousal
 from services.deliberation.arousal_model import (COMPACT, FEATURES, ArousalEstimator, ArousalParams, ArousalSettings,
                                                  FittedArousal, load_params, make_estimator, save_params)
-from services.deliberation.user_state import HeldReaction, UserStateRule, fuse, reaction_delay_s
+from services.deliberation.user_state import FOLLOW_UP, HeldReaction, UserStateRule, fuse, reaction_delay_s
 from services.physio.pipeline_config import PipelineConfig
 from services.physio.timeline import PhysioCore, SampleEntry
 
@@ -314,13 +314,12 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
         # Deliberation's held round reaction, judged now (brain._take_held / _settled). When the
         # person's act does what the round asks (``follow_up``), the brain answers both with the
         # act's situation, knowing the round (``Situation.after_round``).
-        since = held.since_s
         trigger = held.take()
         if trigger is None:
             return
         state = fuse("unknown" if lost else arousal, held_matched, rule)
         game.reactions.append((person.true_state(t), state))
-        game.reaction_latency_s.append(t - since)
+        game.reaction_latency_s.append(t - held.since_s)
         game.reaction_how[how] += 1
         if follow_up is not None:
             decide(t, Situation(follow_up, 0, False, state, pairs_found=board.pairs_removed, after_round=trigger))
@@ -436,15 +435,15 @@ def _right_and_total(pairs: list[tuple[str, str]]) -> tuple[Counter[str], Counte
     return Counter(t for t, p in pairs if t == p), Counter(t for t, _ in pairs)
 
 
+_MOVE_EVENTS = {FlipBack: ("cards_flipped_back", "flipped_back"), RemovePair: ("pair_removed", "removed")}
+"""A move -> the card event vision reports for it, and the situation deliberation makes of it."""
+
+
 def _follow_up(held_trigger: str | None, act) -> str | None:
-    """The situation a person's act makes when it does what the held round asks (the brain's
-    ``_FOLLOW_UP``): turning the cards back after a mismatch, taking the pair after a match."""
-    move = act.move if act.kind == "move" else None
-    if held_trigger == "round_mismatched" and isinstance(move, FlipBack):
-        return "flipped_back"
-    if held_trigger == "round_matched" and isinstance(move, RemovePair):
-        return "removed"
-    return None
+    """The situation of a person's act that does what the held round asks (deliberation's
+    :data:`FOLLOW_UP`), else None."""
+    event, situation = _MOVE_EVENTS.get(type(act.move), (None, None))
+    return situation if event is not None and FOLLOW_UP.get(held_trigger) == event else None
 
 
 def _grid_pairs(g: Game, rule: UserStateRule) -> list[tuple[str, str]]:

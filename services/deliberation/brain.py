@@ -37,7 +37,7 @@ from services.deliberation.clarification import Clarifier, Request
 from services.deliberation.game_view import GameView
 from services.deliberation.policy import Choice, Situation
 from services.deliberation.session import GameSession
-from services.deliberation.user_state import HeldReaction, fuse, reaction_delay_s
+from services.deliberation.user_state import FOLLOW_UP, HeldReaction, fuse, reaction_delay_s
 from services.deliberation.vocabulary import compose
 
 if TYPE_CHECKING:
@@ -47,8 +47,6 @@ log = logging.getLogger(__name__)
 
 FIXED_TRIGGERS = ("game_start", "game_over", "clarify")
 _REQUEST_ACTS = {"recall": "ask_recall", "identify": "ask_identify", "localise": "ask_localise", "help": "ask_help"}
-_FOLLOW_UP = {"round_mismatched": "cards_flipped_back", "round_matched": "pair_removed"}
-"""A round's outcome -> the card event that does what the round asks of the person."""
 
 
 class RobotBrain:
@@ -174,7 +172,7 @@ class RobotBrain:
             return
         held = self._take_held()  # the person acted first: react to the round on the board it left
         after_round = None
-        if held is not None and _FOLLOW_UP.get(held.trigger) == ev.event:
+        if held is not None and FOLLOW_UP.get(held.trigger) == ev.event:
             # They did what the round asks (turned the cards back, took the pair) before the robot
             # reacted: one reaction, to the board they left, knowing the round, rather than one
             # to the round's board (which may tell them to do what they just did) and another.

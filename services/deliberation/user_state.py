@@ -63,6 +63,12 @@ def reaction_delay_s(settle_s: float, have_heart_rate: bool) -> float:
     return settle_s if have_heart_rate and settle_s > 0.0 else 0.0
 
 
+FOLLOW_UP = {"round_mismatched": "cards_flipped_back", "round_matched": "pair_removed"}
+"""A held round's outcome -> the card event that does what the round asks of the person. If
+their act is that event, the act's situation is the one reaction, knowing the round
+(``Situation.after_round``): the robot does not ask for what was just done."""
+
+
 class HeldReaction:
     """A round's reaction waiting for the heart to respond (at most one at a time).
 

@@ -48,3 +48,13 @@ def test_a_state_that_only_looks_like_another_is_still_checked(service) -> None:
     service.policy_request(PolicyRequest(state={"match": 1}), None)
     with pytest.raises(ServeError):
         service.policy_request(PolicyRequest(state={"match": "1"}), None)
+
+
+@pytest.mark.parametrize(("state", "emotion"), [
+    ({"human_act": "ask_help", "face_up": 1, "user_state": "stressed"}, "happy"),  # stressed: happy
+    ({"human_act": "flip", "face_up": 2, "match": 1, "user_state": "excited"}, "happy"),  # a match, excited
+    ({"human_act": "flip", "face_up": 2, "match": 1, "user_state": "pleased"}, "neutral"),  # a match, calm
+    ({"human_act": "flip", "face_up": 2, "match": 0, "user_state": "excited"}, "neutral"),  # excited, no match
+])
+def test_the_answer_carries_the_emotion_the_robot_would_show(service, state: dict, emotion: str) -> None:
+    assert service.policy_request(PolicyRequest(state=state), None).emotion == emotion

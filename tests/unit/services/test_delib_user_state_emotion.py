@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from services.deliberation.emotion import RobotEmotion, emotion_for
+from services.deliberation.emotion import RobotEmotion
 from services.deliberation.user_state import UserStateRule, fuse
 
 RULE = UserStateRule()
@@ -112,11 +112,3 @@ def test_transitions_count_only_changes_of_emotion() -> None:
     emo.next("neutral", "instruct.reengage", repeated_after_wait=True)  # -> sad
     emo.next("neutral", "help.recall")  # -> neutral
     assert emo.transitions == 3 and emo.state == "neutral"
-
-
-def test_the_policy_queryables_stateless_emotion_is_the_machines_from_any_state() -> None:
-    # the policy queryable answers "what would the robot feel" without a machine of its own
-    for current, user, behaviour, match, repeated in itertools.product(
-            ("happy", "neutral", "sad"), USER_STATES, BEHAVIOURS, (False, True), (False, True)):
-        expected = RobotEmotion(state=current).next(user, behaviour, after_match=match, repeated_after_wait=repeated)
-        assert emotion_for(user, after_match=match, repeated_after_wait=repeated) == expected

@@ -211,7 +211,15 @@ def test_a_maxq_run_is_also_measured_as_deployed_after_the_refresh_games(monkeyp
     monkeypatch.setattr(learning, "evaluate_agent", evaluate)
     protocol = EvalProtocol(every=5, games=2, seed_base=500)
     settings = LearnerSettings(alpha=0.2, epsilon_decay=0.9, initial_value=1.0)
-    maxq = learning.run_one(learning.RunSpec("maxq", settings, 4, 10, protocol, test_seeds=(900, 901)))
+    spec = learning.RunSpec("maxq", settings, 4, 10, protocol, test_seeds=(900, 901))
+    # no refresh games (the default): the deployed agent is the curve's, nothing more is played
+    monkeypatch.setattr(learning, "REFRESH_EPISODES", 0)
+    plain = learning.run_one(spec)
+    assert ("refresh", 4) not in calls and plain.refreshed_eval is None and plain.refreshed_test is None
+    assert "deployed" not in learning.algorithm_figures([plain], rule_eval_return=0.0)
+    calls.clear()
+    monkeypatch.setattr(learning, "REFRESH_EPISODES", 3)
+    maxq = learning.run_one(spec)
     # the curve's agent is tested first, then refreshed with the run's seed, then tested again
     assert calls[-3:] == [("refresh", 4), ("evaluate", (500, 501)), ("evaluate", (900, 901))]
     assert maxq.refreshed_eval is not None and len(maxq.refreshed_test.returns) == 2
