@@ -32,6 +32,16 @@ ENV_PREFIX = "BRIAN_"
 _ENV_REF = re.compile(r"\$\{([A-Z0-9_]+)(?::([^}]*))?\}")
 
 
+def xdg_home(var: str, fallback: str) -> Path:
+    """The XDG base directory in ``var`` (``XDG_DATA_HOME``, ``XDG_CACHE_HOME``), else ``~/fallback``.
+
+    As the XDG spec says, an empty or relative value is ignored: it would otherwise put data
+    under whatever directory the process happens to start in.
+    """
+    value = os.environ.get(var, "")
+    return Path(value) if value and os.path.isabs(value) else Path.home() / fallback
+
+
 class ConfigError(ValueError):
     """A configuration file that cannot be read or does not validate."""
 
@@ -58,7 +68,7 @@ class CommonSettings(Section):
     time_scale: float = Field(default=1.0, gt=0.0, le=1000.0)
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
     seed: int = 0
-    data_dir: Path = Path(os.environ.get("XDG_DATA_HOME", str(Path.home() / ".local" / "share"))) / "brian"
+    data_dir: Path = Field(default_factory=lambda: xdg_home("XDG_DATA_HOME", ".local/share") / "brian")
 
     @field_validator("robot")
     @classmethod

@@ -10,6 +10,19 @@ import pytest
 from tests.harness import System
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _data_home_of_our_own(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Point ``XDG_DATA_HOME`` at a temporary directory for the whole run (child processes too).
+
+    A test that leaves ``common.data_dir`` at its default then writes its learned state, run
+    folders and stage-1 policies there, never into the data directory of whoever runs the tests.
+    """
+    mp = pytest.MonkeyPatch()
+    mp.setenv("XDG_DATA_HOME", str(tmp_path_factory.mktemp("xdg-data")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture
 def system_factory(tmp_path: Path) -> Iterator:
     """Make :class:`System` instances; every one is stopped at the end of the test."""

@@ -14,11 +14,11 @@ EMOTIONS = ("happy", "neutral", "sad")
 DEFAULT_GESTURES: dict[str, float] = {
     "none": 0.0,
     "nod": 0.8,
-    "wave": 1.5,
-    "point": 1.2,
-    "clap": 1.5,
+    "wave": 2.5,
+    "point": 1.4,
+    "clap": 2.0,
     "open_arms": 1.2,
-    "thumbs_up": 1.0,
+    "thumbs_up": 1.4,
     "shrug": 1.0,
     "lean_in": 1.0,
 }
@@ -118,7 +118,7 @@ def _default_joints() -> dict[str, JointLimit]:
     j = JointLimit
     return {
         "head_pan": j(min=-60, max=60, max_speed=90),
-        "head_tilt": j(min=-20, max=25, max_speed=60),
+        "head_tilt": j(min=-30, max=25, max_speed=60),  # down to the board's near row (-25)
         "left_shoulder": j(min=-30, max=150, max_speed=90),
         "left_elbow": j(min=0, max=120, max_speed=120),
         "right_shoulder": j(min=-30, max=150, max_speed=90),
@@ -134,22 +134,30 @@ Keyframe = dict[str, float]
 
 def _default_poses() -> dict[str, list[Keyframe]]:
     # Keyframes: "t" in seconds from the gesture's start, other keys joint targets. Pointing is
-    # computed from the cell, so "point" only raises the arm here.
+    # computed from the cell, so "point" only raises the arm here. At the gestures' default
+    # durations every step stays within 90 % of its joint's top speed from rest and ends at
+    # rest, so a default gesture is never cut short (test_actuation_physical.py).
     return {
-        "nod": [{"t": 0.2, "head_tilt": 15}, {"t": 0.5, "head_tilt": -5}, {"t": 0.8, "head_tilt": 0}],
-        "wave": [{"t": 0.4, "right_shoulder": 130, "right_elbow": 60}, {"t": 0.7, "right_elbow": 100},
-                 {"t": 1.0, "right_elbow": 60}, {"t": 1.5, "right_shoulder": 0, "right_elbow": 0}],
-        "point": [{"t": 0.5, "right_shoulder": 70, "right_elbow": 10}, {"t": 1.2, "right_shoulder": 70}],
-        "clap": [{"t": 0.4, "left_shoulder": 50, "right_shoulder": 50, "left_elbow": 90, "right_elbow": 90},
-                 {"t": 0.7, "left_elbow": 110, "right_elbow": 110}, {"t": 1.0, "left_elbow": 90, "right_elbow": 90},
-                 {"t": 1.5, "left_shoulder": 0, "right_shoulder": 0, "left_elbow": 0, "right_elbow": 0}],
-        "open_arms": [{"t": 0.6, "left_shoulder": 80, "right_shoulder": 80}, {"t": 1.2, "left_shoulder": 0,
-                                                                            "right_shoulder": 0}],
-        "thumbs_up": [{"t": 0.4, "right_shoulder": 45, "right_elbow": 90}, {"t": 1.0, "right_shoulder": 0,
-                                                                           "right_elbow": 0}],
+        "nod": [{"t": 0.2, "head_tilt": 10}, {"t": 0.5, "head_tilt": -4}, {"t": 0.8, "head_tilt": 0}],
+        "wave": [{"t": 1.0, "right_shoulder": 80, "right_elbow": 40}, {"t": 1.25, "right_elbow": 65},
+                 {"t": 1.5, "right_shoulder": 80, "right_elbow": 40},
+                 {"t": 2.5, "right_shoulder": 0, "right_elbow": 0}],
+        "point": [{"t": 0.5, "right_shoulder": 40, "right_elbow": 10}, {"t": 0.9, "right_shoulder": 40},
+                  {"t": 1.4, "right_shoulder": 0, "right_elbow": 0}],
+        "clap": [{"t": 0.6, "left_shoulder": 45, "right_shoulder": 45, "left_elbow": 60, "right_elbow": 60},
+                 {"t": 0.8, "left_elbow": 80, "right_elbow": 80}, {"t": 1.0, "left_elbow": 60, "right_elbow": 60},
+                 {"t": 1.2, "left_elbow": 80, "right_elbow": 80},
+                 {"t": 2.0, "left_shoulder": 0, "right_shoulder": 0, "left_elbow": 0, "right_elbow": 0}],
+        "open_arms": [{"t": 0.5, "left_shoulder": 40, "right_shoulder": 40},
+                      {"t": 0.7, "left_shoulder": 40, "right_shoulder": 40},
+                      {"t": 1.2, "left_shoulder": 0, "right_shoulder": 0}],
+        "thumbs_up": [{"t": 0.4, "right_shoulder": 30, "right_elbow": 40},
+                      {"t": 0.9, "right_shoulder": 30, "right_elbow": 40},
+                      {"t": 1.4, "right_shoulder": 0, "right_elbow": 0}],
         "shrug": [{"t": 0.5, "left_shoulder": 20, "right_shoulder": 20, "head_tilt": 5},
                   {"t": 1.0, "left_shoulder": 0, "right_shoulder": 0, "head_tilt": 0}],
-        "lean_in": [{"t": 0.6, "torso_lean": 12, "head_tilt": 8}, {"t": 1.0, "torso_lean": 10}],
+        "lean_in": [{"t": 0.5, "torso_lean": 6, "head_tilt": 8}, {"t": 0.6, "torso_lean": 6, "head_tilt": 8},
+                    {"t": 1.0, "torso_lean": 0, "head_tilt": 0}],
     }
 
 
@@ -170,6 +178,9 @@ class PhysicalSettings(Section):
         expressions: Emotion to joint targets of the face.
         board_pan_deg: Head/arm pan spanning the board's four columns, left to right.
         board_tilt_deg: Head tilt spanning the board's four rows, far to near.
+        expression_s: When the face reaches the emotion's expression, from the behaviour's start
+            (0.45 s lets the default face go from sad to happy within its top speed).
+        look_s: When the head has turned to the cell being pointed at.
     """
 
     joints: dict[str, JointLimit] = Field(default_factory=_default_joints)
@@ -177,6 +188,8 @@ class PhysicalSettings(Section):
     expressions: dict[str, Keyframe] = Field(default_factory=_default_expressions)
     board_pan_deg: tuple[float, float] = (-30.0, 30.0)
     board_tilt_deg: tuple[float, float] = (-5.0, -25.0)
+    expression_s: float = Field(default=0.45, gt=0.0, le=5.0)
+    look_s: float = Field(default=0.5, gt=0.0, le=5.0)
 
 
 class ActuationSettings(Section):

@@ -130,6 +130,7 @@ def prepare_stage1(profile: str | None, env: dict[str, str], console: Console) -
     """
     from services.deliberation.config import DeliberationConfig
     from services.deliberation.learned import ensure_stage1, stage1_cache_path
+    from services.deliberation.training import REFRESH_EPISODES
 
     with mock.patch.dict(os.environ, env):
         cfg = load_config(DeliberationConfig, "deliberation", profile=profile)
@@ -141,7 +142,7 @@ def prepare_stage1(profile: str | None, env: dict[str, str], console: Console) -
         return
     t0 = time.monotonic()
     with console.status(f"training the stage-1 policy on the simulated person (first run: {learned.stage1_episodes} "
-                        f"games and a refresh, seed {seed}) ..."):
+                        f"games{' and a refresh' if REFRESH_EPISODES else ''}, seed {seed}) ..."):
         ensure_stage1(learned, data_dir, seed)
     console.print(f"stage-1 policy trained in {time.monotonic() - t0:.0f} s, cached in {path}")
 

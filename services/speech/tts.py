@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.config import xdg_home
 from services.speech.audio import RATE, AudioError, read_wav, write_wav
 
 _CACHE_FORMAT = "1"
@@ -60,7 +61,7 @@ class Voice:
 
 def default_cache_dir() -> Path:
     """``$XDG_CACHE_HOME/brian`` (``~/.cache/brian``)."""
-    return Path(os.environ.get("XDG_CACHE_HOME", str(Path.home() / ".cache"))) / "brian"
+    return xdg_home("XDG_CACHE_HOME", ".cache") / "brian"
 
 
 @cache

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from pydantic import Field, field_validator
 
-from common.config import Section, ServiceConfig
+from common.config import Section, ServiceConfig, xdg_home
 
 
 def _default_cache() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", str(Path.home() / ".cache"))) / "brian" / "vision"
+    return xdg_home("XDG_CACHE_HOME", ".cache") / "brian" / "vision"
 
 
 class CameraSettings(Section):

@@ -33,7 +33,10 @@ def test_a_service_only_publishes_its_own_catalogued_streams(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", SERVICE_NAMES)
-def test_a_service_configures_from_the_profiles_without_network(name: str) -> None:
+def test_a_service_configures_from_the_profiles_without_network(name: str, monkeypatch, tmp_path,
+                                                                stage1_policy) -> None:
+    monkeypatch.setenv("BRIAN_COMMON__DATA_DIR", str(tmp_path))
+    monkeypatch.setenv("BRIAN_DELIBERATION__LEARNED__STAGE1_FILE", str(stage1_policy))  # not trained here
     cls = service_class(name)
     for profile in ("local", "test"):
         cfg = load_config(cls.config_class, name, profile=profile)
@@ -98,3 +101,15 @@ def test_every_zenoh_session_has_multicast_scouting_off_and_explicit_loopback_en
             assert all("127.0.0.1" in e for e in z.listen + z.connect)
             zc = z.to_zenoh()
             assert zc.get_json("scouting/multicast/enabled") == "false"
+
+
+def test_the_data_directory_follows_xdg_and_ignores_an_empty_or_relative_value(monkeypatch, tmp_path) -> None:
+    from pathlib import Path
+
+    from common.config import CommonSettings
+
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
+    assert CommonSettings().data_dir == tmp_path / "brian"
+    for ignored in ("", "relative/dir"):  # the XDG spec: such values are to be ignored
+        monkeypatch.setenv("XDG_DATA_HOME", ignored)
+        assert CommonSettings().data_dir == Path.home() / ".local" / "share" / "brian"

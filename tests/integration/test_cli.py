@@ -59,9 +59,12 @@ def test_brian_up_runs_everything_and_ctrl_c_stops_it_all_cleanly(tmp_path) -> N
         assert f"{name} stopped" in (tmp_path / f"{name}.log").read_text()
 
 
-def test_brian_demo_plays_a_whole_game_and_exits_zero() -> None:
+def test_brian_demo_plays_a_whole_game_and_exits_zero(tmp_path, stage1_policy) -> None:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("BRIAN_")}  # the profile's settings only
+    env.update(COLUMNS="200", BRIAN_COMMON__DATA_DIR=str(tmp_path),
+               BRIAN_DELIBERATION__LEARNED__STAGE1_FILE=str(stage1_policy))  # played, not trained, here
     demo = subprocess.run([*BRIAN, "demo", "--time-scale", "30", "--seed", "2"], capture_output=True, text=True,
-                          timeout=150, env={**os.environ, "COLUMNS": "200"})
+                          timeout=150, env=env)
     assert demo.returncode == 0, demo.stdout[-3000:] + demo.stderr[-3000:]
     out = demo.stdout
     assert "Hi, my name is Brian. I am glad you want to play the memory game with me. Let's start." in out

@@ -12,24 +12,26 @@ from common.messages.deliberation import GameRequest
 
 PLAIN_CLIENT = textwrap.dedent(
     """
-    import json, sys, time
+    import json, queue, sys, time
     import msgpack, zenoh
     endpoints, robot, want = json.loads(sys.argv[1]), sys.argv[2], set(json.loads(sys.argv[3]))
     c = zenoh.Config()
     c.insert_json5("mode", '"peer"')
     c.insert_json5("connect/endpoints", json.dumps(endpoints))
+    c.insert_json5("listen/endpoints", "[]")  # a client: nothing to listen on, nothing to gossip
     c.insert_json5("scouting/multicast/enabled", "false")
     kinds, errors = {}, []
     with zenoh.open(c) as s:
         alive = [str(r.ok.key_expr) for r in s.liveliness().get(f"brian/{robot}/alive/*", timeout=2) if r.ok]
-        sub = s.declare_subscriber(f"brian/{robot}/**")
+        received = queue.SimpleQueue()
+        sub = s.declare_subscriber(f"brian/{robot}/**", received.put)
         print("ready", flush=True)
         deadline = time.monotonic() + 60
         while not want <= set(kinds) and time.monotonic() < deadline:
-            sample = sub.try_recv()
-            if sample is None:
-                time.sleep(0.005)
-                continue
+            try:
+                sample = received.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                break
             try:
                 env = msgpack.unpackb(sample.payload.to_bytes())
                 assert set(env) == {"kind", "v", "src", "seq", "ts_ns", "corr", "data"}

@@ -133,7 +133,7 @@ class PhysicalDriver(ABC):
     # -- planning and limits -----------------------------------------------------------------
     def plan(self, act: Performance) -> list[TrajectoryPoint]:
         """Keyframes for ``act`` before any limit is applied."""
-        points = [TrajectoryPoint(0.25, dict(self.cfg.expressions.get(act.emotion, {})))]
+        points = [TrajectoryPoint(self.cfg.expression_s, dict(self.cfg.expressions.get(act.emotion, {})))]
         frames = self.cfg.poses.get(act.gesture, [])
         span = max((kf.get("t", 0.0) for kf in frames), default=0.0)
         stretch = act.gesture_s / span if span > 0 and act.gesture_s > 0 else 1.0
@@ -143,8 +143,8 @@ class PhysicalDriver(ABC):
             row, col = divmod(act.cell, 4)
             (p0, p1), (t0, t1) = self.cfg.board_pan_deg, self.cfg.board_tilt_deg
             look = {"head_pan": p0 + (p1 - p0) * col / 3, "head_tilt": t0 + (t1 - t0) * row / 3}
-            points.append(TrajectoryPoint(0.3, {k: v for k, v in look.items() if k in self.joints}))
-            end = max(act.gesture_s, 0.6)
+            points.append(TrajectoryPoint(self.cfg.look_s, {k: v for k, v in look.items() if k in self.joints}))
+            end = max(act.gesture_s, 2 * self.cfg.look_s)
             points.append(TrajectoryPoint(end, {k: self.joints[k].rest for k in look if k in self.joints}))
         points.sort(key=lambda p: p.t)
         return _merge(points)

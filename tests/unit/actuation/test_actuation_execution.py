@@ -7,6 +7,7 @@ import wave
 import numpy as np
 import pytest
 
+from services.actuation.config import DEFAULT_GESTURES
 from services.actuation.speech.base import SpeechError
 from tests.unit.actuation.conftest import cmd
 
@@ -34,8 +35,8 @@ def test_a_gesture_longer_than_the_speech_sets_the_duration(rig_factory) -> None
     rig = rig_factory(time_scale=1000)
     rig.send(cmd("a", "Yes.", gesture="wave"))
     started = rig.pump_until(lambda: rig.status("a", "started"))
-    assert started.audio_s < 1.5
-    assert started.duration_s == pytest.approx(1.5)
+    assert started.audio_s < DEFAULT_GESTURES["wave"]
+    assert started.duration_s == pytest.approx(DEFAULT_GESTURES["wave"])
 
 
 def test_completion_waits_for_the_audio_length_in_world_time(rig_factory) -> None:

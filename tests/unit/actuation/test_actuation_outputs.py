@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import sys
+import types
+
 import numpy as np
+import pytest
 
 from services.actuation.config import ActuationSettings
-from services.actuation.speech.device import DeviceSink, output_device
+from services.actuation.speech.device import DeviceSink
 
 
 class FakeStream:
@@ -49,12 +53,20 @@ def test_the_device_sink_plays_queued_samples_in_order_and_pads_with_silence(tmp
     assert streams[1].closed
 
 
-def test_auto_audio_uses_the_device_when_there_is_one_else_wav_files(rig_factory) -> None:
+@pytest.mark.parametrize("device", ["Fake Speaker", None])
+def test_auto_audio_uses_the_device_when_there_is_one_else_wav_files(rig_factory, monkeypatch, device) -> None:
+    # Both answers of output_device() are made here, so both branches are tested on any machine.
+    monkeypatch.setattr("services.actuation.service.output_device", lambda: device)
+    monkeypatch.setattr("services.actuation.speech.device.output_device", lambda: device)
+    monkeypatch.setitem(sys.modules, "sounddevice", types.SimpleNamespace(OutputStream=FakeStream))
     rig = rig_factory(audio="auto")
-    expected = "wav" if output_device() is None else "device"
-    assert rig.svc.backends()["audio"] == expected
-    if expected == "wav":
-        assert any("no sound device: WAV files" in n for n in rig.svc.status_notes())
+    notes = rig.svc.status_notes()
+    if device is None:
+        assert rig.svc.backends()["audio"] == "wav"
+        assert any("no sound device: WAV files" in n for n in notes)
+    else:
+        assert rig.svc.backends()["audio"] == "device"
+        assert any("the sound device (sound device Fake Speaker)" in n for n in notes), notes
 
 
 def test_old_run_folders_are_pruned_and_nothing_else_is_touched(rig_factory, tmp_path) -> None:

@@ -38,16 +38,25 @@ def test_steps_faster_than_a_joints_top_speed_are_cut_short(tmp_path) -> None:
     assert sent.clipped == {"head@0.40s": [60.0, 20.0]}
 
 
-def test_every_default_gesture_stays_within_the_default_limits(tmp_path) -> None:
+@pytest.mark.parametrize("cell", [0, 3, 12, 15])  # pointing at each corner of the board
+def test_every_default_gesture_fits_the_default_limits_and_ends_at_rest(tmp_path, cell: int) -> None:
+    # The clip would keep any trajectory within the limits, so what is checked is that the
+    # defaults never need it: nothing clipped, in any order of gestures and emotions.
     d = driver(tmp_path)
     s = ActuationSettings()
-    for g, secs in s.gestures.items():
-        for emotion in ("happy", "neutral", "sad"):
-            d.perform(act(g, emotion, secs, cell=6 if g == "point" else None))
-            for p in d.sent_trajectories[-1]:
-                for j, v in p.joints.items():
-                    lim = s.physical.joints[j]
-                    assert lim.min <= v <= lim.max, (g, j, v)
+    rest = {j: lim.rest for j, lim in s.physical.joints.items()}
+    face = {"brows", "mouth_corners"}
+    for emotion in ("happy", "sad", "neutral", "happy"):
+        for g, secs in s.gestures.items():
+            sent = d.perform(act(g, emotion, secs, cell=cell if g == "point" else None))
+            assert sent.clipped == {}, (g, emotion)
+            body = {j: v for j, v in d.pose.items() if j not in face}
+            assert body == pytest.approx({j: v for j, v in rest.items() if j not in face}), (g, emotion)
+    for frames in s.physical.poses.values():  # and the keyframes themselves are within range
+        for kf in frames:
+            for j, v in kf.items():
+                if j != "t":
+                    assert s.physical.joints[j].min <= v <= s.physical.joints[j].max
 
 
 def test_pointing_turns_the_head_towards_the_cell(tmp_path) -> None:
@@ -83,5 +92,5 @@ def test_the_dryrun_driver_reports_what_was_sent_in_the_started_report(rig_facto
     started = rig.pump_until(lambda: rig.status("a", "started"))
     assert started.sent["driver"] == "dryrun" and started.sent["gesture"] == "point"
     traj = started.sent["trajectory"]
-    assert traj[0] == {"t": 0.25, "brows": 0.5, "mouth_corners": 0.8}
+    assert traj[0] == {"t": 0.45, "brows": 0.5, "mouth_corners": 0.8}
     assert any("head_pan" in p for p in traj)

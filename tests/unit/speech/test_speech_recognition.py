@@ -85,7 +85,9 @@ def test_a_final_sentence_ends_early_and_one_a_longer_one_extends_waits(synth, p
 @pytest.mark.parametrize("text", ["What time is it?", "My hands are cold today."])
 def test_out_of_grammar_speech_is_rejected_or_gets_a_low_confidence(synth, pipeline, text: str) -> None:
     audio, _ = said(synth, text)
-    for rec in pipeline.recognise(audio):
+    recs = pipeline.recognise(audio)
+    assert recs, "the sentence was not even found as speech"
+    for rec in recs:
         assert rec.scoring.rejected or rec.scoring.hypotheses[0].confidence < 0.5
 
 
