@@ -102,6 +102,9 @@ class Transcript:
                 f"{self._t()}  [bold {style}]robot[/bold {style}]   ({msg.emotion}, {msg.gesture}) "  # type: ignore[attr-defined]
                 f"{msg.utterance}"  # type: ignore[attr-defined]
             )
+        elif kind == "actuation.action" and msg.status == "interrupted":  # type: ignore[attr-defined]
+            why = msg.error or "interrupted"  # type: ignore[attr-defined]
+            self.c.print(f"{self._t()}  [dim]robot   (cut short: {why})[/dim]")
         elif kind == "physio.sensor_state":
             self.c.print(f"{'':9}  [dim]physio  {msg.state} {msg.detail}[/dim]")  # type: ignore[attr-defined]
         elif kind == "deliberation.game":

@@ -16,6 +16,10 @@ them (the cards turned back after a mismatch, the pair taken after a match), the
 situation answers both (``Situation.after_round``), so the robot never asks for what was just
 done. A game that ends meanwhile drops it, as it drops a situation queued behind a behaviour:
 the closing line answers the last pair.
+
+What the person does while a behaviour runs waits for it to end, except when it is what a
+running instruction asks (:data:`~services.deliberation.user_state.CARRIED_OUT_BY`): then the
+instruction is cut short and the act answered at once.
 """
 
 from __future__ import annotations
@@ -26,8 +30,9 @@ import uuid
 from typing import TYPE_CHECKING, Any
 
 from common import topics
+from common.game import N_CELLS
 from common.messages.actuation import ActionStatus
-from common.messages.deliberation import BehaviourCommand, Decision, GameEvent, GameReply, UserState
+from common.messages.deliberation import BehaviourCommand, Decision, GameEvent, GameReply, StopCommand, UserState
 from common.messages.physio import HeartRate, SensorState
 from common.messages.speech import Utterance
 from common.messages.vision import CardEvent
@@ -37,7 +42,7 @@ from services.deliberation.clarification import Clarifier, Request
 from services.deliberation.game_view import GameView
 from services.deliberation.policy import Choice, Situation
 from services.deliberation.session import GameSession
-from services.deliberation.user_state import FOLLOW_UP, HeldReaction, fuse, reaction_delay_s
+from services.deliberation.user_state import CARRIED_OUT_BY, FOLLOW_UP, HeldReaction, fuse, reaction_delay_s
 from services.deliberation.vocabulary import compose
 
 if TYPE_CHECKING:
@@ -71,6 +76,7 @@ class RobotBrain:
         self._settle_timer: Any = None
         self._held = HeldReaction(self.settings.outcome_settle_on_high)
         self._closing_said = False
+        self.resume_failed: str | None = None  # why the game saved before a restart was not resumed
         # The arousal estimator (deliberation.arousal); a parameter file it cannot use leaves
         # the rule in charge, and status says why.
         self.arousal_model, self.arousal_model_note = estimator_or_rule(self.settings.arousal)
@@ -89,6 +95,8 @@ class RobotBrain:
             notes.append(f"{prefix}user state from performance only (no heart rate)")
         if self.game is not None:
             notes.append(f"{prefix}game {self.game.game_id} {self.game.phase} with {self.game.user_id}")
+        if self.resume_failed:
+            notes.append(f"{prefix}{self.resume_failed}")
         return notes
 
     def snapshot(self) -> dict[str, Any]:
@@ -104,18 +112,29 @@ class RobotBrain:
                          "last_round_matched": v.last_round_matched, "flipped": v.flipped}}
 
     def resume(self, snap: dict[str, Any]) -> None:
-        """Carry on a game that a previous run of the process left unfinished."""
-        v = snap["view"]
-        view = GameView(states=list(v["states"]), known={int(k): f for k, f in v["known"].items()},
-                        pairs_found=v["pairs_found"], mismatches=v["mismatches"], rounds=v["rounds"],
-                        last_round_matched=v["last_round_matched"], flipped=list(v["flipped"]))
-        self.game = GameSession(snap["game_id"], snap["user_id"], Clarifier(self.settings.clarification),
-                                self.host.clock.world_s(), view=view, phase="playing",
-                                interactions=snap["interactions"], helps=snap["helps"],
-                                clarifications=snap["clarifications"], user_state=snap["user_state"])
+        """Carry on a game that a previous run of the process left unfinished.
+
+        Raises:
+            ValueError: ``snap`` is not a game :meth:`snapshot` wrote (nothing is changed then).
+        """
+        try:
+            v = snap["view"]
+            view = GameView(states=[str(s) for s in v["states"]], known={int(k): str(f) for k, f in v["known"].items()},
+                            pairs_found=int(v["pairs_found"]), mismatches=int(v["mismatches"]),
+                            rounds=int(v["rounds"]), last_round_matched=v["last_round_matched"],
+                            flipped=[int(c) for c in v["flipped"]])
+            if len(view.states) != N_CELLS:
+                raise ValueError(f"{len(view.states)} cells, not {N_CELLS}")
+            game = GameSession(str(snap["game_id"]), str(snap["user_id"]), Clarifier(self.settings.clarification),
+                               self.host.clock.world_s(), view=view, phase="playing",
+                               interactions=int(snap["interactions"]), helps=int(snap["helps"]),
+                               clarifications=int(snap["clarifications"]), user_state=str(snap["user_state"]))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise ValueError(f"not a saved game this version can resume ({type(exc).__name__}: {exc})") from None
+        record = self.host.store.load(game.user_id)
+        self.game = game
         self.last_primitive = snap.get("last_primitive")
         self.arousal_model.start_game(self.host.clock.world_s())
-        record = self.host.store.load(self.game.user_id)
         self.host.policy_begin(self.robot, self.game.user_id, record)
         log.info("%s: resumed game %s with %s after a restart", self.robot, self.game.game_id, self.game.user_id)
         if view.is_over:  # killed during the closing line: finish the game rather than wait forever
@@ -139,12 +158,13 @@ class RobotBrain:
         if g is not None:
             raise ServeError("busy", f"game {g.game_id} is already running on {self.robot}")
         user = user_id or "guest"
+        record = self.host.store.load(user)  # first: a store that fails leaves no game half begun
         game_id = uuid.uuid4().hex[:12]
         self.game = GameSession(game_id, user, Clarifier(self.settings.clarification), self.host.clock.world_s())
         self.last_primitive = None
         self._closing_said = False
         self.arousal_model.start_game(self.host.clock.world_s())
-        self.host.policy_begin(self.robot, user, self.host.store.load(user))
+        self.host.policy_begin(self.robot, user, record)
         self.host.publish(topics.DELIB_GAME, GameEvent(event="started", game_id=game_id, user_id=user))
         log.info("%s: game %s started", self.robot, game_id)
         self._perform(Choice("greet"), trigger="game_start")
@@ -185,7 +205,8 @@ class RobotBrain:
         if g.view.is_over:
             g.phase, g.pending = "closing", None
             g.end_reason = "all pairs found"
-            self._perform(Choice("close"), trigger="game_over")
+            # "Please take the pair" as the last pair is taken: the closing line cuts it short.
+            self._perform(Choice("close"), trigger="game_over", urgent=self._carried_out("removed"))
             return
         if held is not None:
             self._submit(held)
@@ -394,21 +415,49 @@ class RobotBrain:
         g = self.game
         assert g is not None
         if g.busy is not None:
+            if g.phase == "playing" and self._carried_out(s.trigger):
+                self._overtake(s)
+                return
             g.queue(s)
             return
         self._decide(s)
 
-    def _decide(self, s: Situation) -> None:
+    def _carried_out(self, trigger: str) -> bool:
+        """Whether the behaviour being performed is an instruction that ``trigger`` carries out
+        (counted: the caller cuts it short)."""
+        g = self.game
+        done = g is not None and g.busy is not None and trigger in CARRIED_OUT_BY.get(g.busy_behaviour or "", ())
+        if done:
+            self.host.counters["instructions_overtaken"] += 1
+            log.info("%s: %s overtaken by %s; cut short", self.robot, g.busy_behaviour, trigger)  # type: ignore[union-attr]
+        return done
+
+    def _overtake(self, s: Situation) -> None:
+        """The person has done what the running instruction asks: cut it short, answer ``s`` now."""
+        g = self.game
+        assert g is not None
+        if g.busy_trigger in FOLLOW_UP and s.after_round is None and s.trigger in ("flipped_back", "removed"):
+            # The instruction was the round's reaction and the person did what it asked before
+            # hearing it: this reaction answers the round too, as if they had acted first.
+            s = dataclasses.replace(s, after_round=g.busy_trigger)
+        overtaken = g.busy
+        if not self._decide(s, urgent=True):  # an urgent command supersedes the instruction
+            self.host.publish(topics.DELIB_STOP, StopCommand(reason=f"{overtaken}: the person has done it"))
+
+    def _decide(self, s: Situation, urgent: bool = False) -> bool:
+        """Choose and perform the behaviour for ``s``; False if the policy chose to do nothing."""
         # The heart rate as the behaviour starts (a queued situation waited for the robot):
         # the learned policy measures the relief a behaviour brings from it.
         s = dataclasses.replace(s, arousal_rise_bpm=self.rise_bpm if self._have_hr() else None)
         untaught = s.request is not None and s.request.intent not in _REQUEST_ACTS
         choice = self.host.rule.choose(s) if untaught else self.host.policy.choose(s)
-        if choice is not None:
-            self._perform(choice, trigger=s.trigger, request=s.request, situation=s)
+        if choice is None:
+            return False
+        self._perform(choice, trigger=s.trigger, request=s.request, situation=s, urgent=urgent)
+        return True
 
     def _perform(self, choice: Choice, trigger: str, request: Request | None = None, words: str = "",
-                 situation: Situation | None = None) -> None:
+                 situation: Situation | None = None, urgent: bool = False) -> None:
         g = self.game
         assert g is not None
         repeated = trigger == "idle" and (situation.idle_repeats if situation else 0) > 0
@@ -424,7 +473,7 @@ class RobotBrain:
         # Commit what was learned (and the game) before acting on it: nothing acted on is lost.
         seq = self.host.commit(g.user_id, list(choice.updates), {"interactions": 1}, self.snapshot())
         command_id = f"{g.game_id}-{g.interactions}"
-        g.busy = command_id
+        g.busy, g.busy_behaviour, g.busy_trigger = command_id, choice.behaviour, trigger
         policy = "fixed" if trigger in FIXED_TRIGGERS else (
             "rule" if request is not None and request.intent not in _REQUEST_ACTS else self.host.policy.name)
         self.host.publish(topics.DELIB_DECISION, Decision(
@@ -434,7 +483,7 @@ class RobotBrain:
         self.host.publish(topics.DELIB_BEHAVIOUR, BehaviourCommand(
             command_id=command_id, game_id=g.game_id, behaviour=choice.behaviour, utterance=composed.text,
             emotion=emotion, gesture=composed.gesture, cell=composed.cell, face=composed.face,
-            params=composed.params))
+            params=composed.params, urgent=urgent))
         self._cancel(("_watchdog",))
         self._watchdog = self.host.call_later(self.host.clock.wall_delay(self.settings.action_watchdog_s),
                                               lambda cid=command_id: self._action_lost(cid))

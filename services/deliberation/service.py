@@ -34,7 +34,7 @@ from services.deliberation.emotion import emotion_for
 from services.deliberation.learned import MaxQPolicy, Update, parse_state
 from services.deliberation.policies import POLICIES
 from services.deliberation.policy import RulePolicy
-from services.deliberation.store import Entry, UserStore
+from services.deliberation.store import Entry, StoreError, UserStore, check_user_id
 
 log = logging.getLogger(__name__)
 
@@ -88,10 +88,17 @@ class DeliberationService(Service):
     def on_start(self) -> None:
         """Open the store and resume any game a previous run left unfinished."""
         self.store.open()
-        for robot, snap in self.store.active_games().items():
-            if robot in self.brains:
-                self.current_robot = robot
-                self.brains[robot].resume(snap)
+        for robot, brain in self.brains.items():
+            self.current_robot = robot
+            try:
+                snap = self.store.active_game(robot)
+                if snap is not None:
+                    brain.resume(snap)
+            except (StoreError, ValueError) as exc:
+                # Its learned values are safe (they are committed apart from the game); only the
+                # game in progress is lost, and a new one can start.
+                brain.resume_failed = f"the game in progress before the restart could not be resumed: {exc}"
+                log.error("%s: %s", robot, brain.resume_failed)
 
     def on_stop(self) -> None:
         """Close the store (everything acknowledged is already committed)."""
@@ -159,7 +166,7 @@ class DeliberationService(Service):
     @serve(topics.DELIB_GAME_Q)
     def game_request(self, req: GameRequest, env: Envelope | None) -> GameReply:
         """Start, stop or inspect this robot's game."""
-        return self._brain().request(req.op, req.user_id)
+        return self._brain().request(req.op, _storable(req.user_id))
 
     @serve(topics.DELIB_POLICY_Q, inline=True)
     def policy_request(self, req: PolicyRequest, env: Envelope | None) -> PolicyReply:
@@ -174,7 +181,7 @@ class DeliberationService(Service):
             agent = self.policy.cached_agent(req.user_id) if req.user_id else None
             personal = agent is not None
             if agent is None and req.user_id:
-                record = self.store.load(req.user_id)
+                record = self.store.load(_storable(req.user_id))
                 personal = record is not None
                 if personal:
                     agent = self.policy.person_agent(req.user_id, record.entries)
@@ -202,6 +209,7 @@ class DeliberationService(Service):
             return UsersReply(ok=True, users=self.store.list_users())
         if req.user_id is None:
             raise ServeError("invalid", f"{req.op} needs a user_id")
+        _storable(req.user_id)
         playing = [b.robot for b in self.brains.values() if b.game and b.game.user_id == req.user_id]
         if req.op == "export":
             if self.store.load(req.user_id) is None:
@@ -213,3 +221,13 @@ class DeliberationService(Service):
         if isinstance(self.policy, MaxQPolicy):
             self.policy.forget(req.user_id)
         return UsersReply(ok=done, message=f"{req.op} {req.user_id}" if done else f"no such user {req.user_id}")
+
+
+def _storable(user_id: str | None) -> str | None:
+    """``user_id`` (or None), refused as ``invalid`` before anything is done if the store could not keep it."""
+    if user_id is not None:
+        try:
+            check_user_id(user_id)
+        except (ValueError, TypeError) as exc:
+            raise ServeError("invalid", str(exc)) from None
+    return user_id

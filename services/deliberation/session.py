@@ -23,6 +23,8 @@ class GameSession:
     emotion: RobotEmotion = field(default_factory=RobotEmotion)
     phase: str = "greeting"
     busy: str | None = None
+    busy_behaviour: str | None = None
+    busy_trigger: str | None = None
     pending: Situation | None = None
     pending_reply: tuple[str, object] | None = None
     idle_repeats: int = 0

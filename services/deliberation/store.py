@@ -259,8 +259,16 @@ def _check_text(value: Any, what: str, limit: int, *, empty: bool = False) -> st
     return value
 
 
-def _check_user_id(user_id: Any) -> str:
+def check_user_id(user_id: Any) -> str:
+    """``user_id`` if the store can keep it (1 to 64 characters of text, no NUL).
+
+    Raises:
+        ValueError, TypeError: naming what is wrong with it.
+    """
     return _check_text(user_id, "user id", MAX_USER_ID_CHARS)
+
+
+_check_user_id = check_user_id
 
 
 def _check_int(value: Any, what: str) -> int:
@@ -846,7 +854,7 @@ class UserStore:
         _check_text(robot, "robot id", MAX_NAME_CHARS)
         with self._reading(f"read the game of robot {robot!r}") as conn:
             row = conn.execute("SELECT state FROM active_games WHERE robot = ?", (robot,)).fetchone()
-        return None if row is None else json.loads(row[0])
+        return None if row is None else self._game_state(robot, row[0])
 
     def active_game_user(self, robot: str) -> str | None:
         """Returns the person ``robot``'s active game is with, or ``None`` if it has no game."""
@@ -861,7 +869,18 @@ class UserStore:
         """Returns every robot's active game: robot -> game state."""
         with self._reading("read the active games") as conn:
             rows = conn.execute("SELECT robot, state FROM active_games ORDER BY robot").fetchall()
-        return {robot: json.loads(state) for robot, state in rows}
+        return {robot: self._game_state(robot, state) for robot, state in rows}
+
+    def _game_state(self, robot: str, text: Any) -> dict[str, Any]:
+        """A stored game as written by :meth:`commit_update`; StoreError naming the file and robot if not."""
+        try:
+            state = json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise StoreError(f"{self.path}: the active game of robot {robot!r} is not JSON ({exc})") from None
+        if not isinstance(state, dict):
+            raise StoreError(f"{self.path}: the active game of robot {robot!r} is a {type(state).__name__}, "
+                             "not a game")
+        return state
 
     def stats(self) -> dict[str, Any]:
         """Returns the store's size figures.

@@ -32,6 +32,7 @@ from __future__ import annotations
 import gzip
 import importlib.metadata
 import json
+import math
 import os
 import tempfile
 import zlib
@@ -176,7 +177,11 @@ def save_agent(agent: MaxQAgent | FlatQAgent, path: str | os.PathLike[str]) -> P
         "rng_state": agent.rng.bit_generator.state,
         "tables": tables,
     }
-    data = gzip.compress(json.dumps(document, separators=(",", ":")).encode("utf-8"), mtime=0)
+    try:  # a NaN or infinite value is a learning bug: refuse to keep it rather than load it later
+        text = json.dumps(document, separators=(",", ":"), allow_nan=False)
+    except ValueError as exc:
+        raise ValueError(f"{path}: the agent holds a value that is not finite ({exc}); nothing written") from None
+    data = gzip.compress(text.encode("utf-8"), mtime=0)
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     handle = tempfile.NamedTemporaryFile(dir=target.parent, prefix=f".{target.name}.", delete=False)
@@ -244,6 +249,8 @@ def _check_hash(document: dict[str, Any], path: Path, expected_hash: str) -> Non
 def _float(value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"table value {value!r} is not a number")
+    if not math.isfinite(value):
+        raise ValueError(f"table value {value!r} is not finite")
     return float(value)
 
 

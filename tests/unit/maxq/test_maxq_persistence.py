@@ -147,3 +147,17 @@ def test_malformed_content_and_unknown_versions_are_refused(tmp_path: Path) -> N
     rewrite(path, lambda d: d.update(format_version=99))
     with pytest.raises(FormatVersionError, match="format_version 99"):
         load_maxq(path, fetch_task_graph(LENGTH))
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")])
+def test_a_value_that_is_not_finite_is_refused_when_loading_and_never_written(tmp_path: Path, bad: float) -> None:
+    agent, _ = trained(2)
+    path = save_agent(agent, tmp_path / "t.json.gz")
+    rewrite(path, lambda d: d["tables"]["c"][0].__setitem__(3, bad))  # Python's json writes NaN
+    with pytest.raises(CorruptTablesError, match=rf"{path}.*not finite"):
+        load_maxq(path, fetch_task_graph(LENGTH))
+    key = next(iter(agent.tables.c))
+    agent.tables.c[key] = bad
+    with pytest.raises(ValueError, match="not finite"):
+        save_agent(agent, tmp_path / "never.json.gz")
+    assert not (tmp_path / "never.json.gz").exists() and not list(tmp_path.glob(".never*"))

@@ -18,7 +18,7 @@ from common.messages.speech import Utterance
 from common.messages.vision import CardEvent, CellObservation
 from services.deliberation.brain import RobotBrain
 from services.deliberation.config import DeliberationSettings
-from services.deliberation.policy import RulePolicy
+from services.deliberation.policy import Choice, RulePolicy
 from services.deliberation.user_state import HeldReaction, reaction_delay_s
 from tests.harness.brain_host import Host
 
@@ -197,8 +197,12 @@ def test_losing_the_sensor_during_the_wait_reacts_at_once() -> None:
 
 def test_a_behaviour_still_running_at_the_settle_time_queues_the_reaction() -> None:
     game = Game(outcome_settle_on_high=False)
+    rule = game.host.policy.choose
+    # The person waits; the robot encourages them (an instruction to flip the second card would
+    # be cut short by the round: test_delib_overtaken.py).
+    game.host.policy.choose = lambda s: Choice("encourage") if s.trigger == "idle" else rule(s)  # type: ignore[method-assign]
     game.flip(0)
-    game.brain._on_idle()  # the person waits: the robot tells them to flip the second card
+    game.brain._on_idle()
     assert game.brain.game is not None and game.brain.game.busy is not None
     game.flip(1)
     game.heart("high")

@@ -58,3 +58,42 @@ def test_a_state_that_only_looks_like_another_is_still_checked(service) -> None:
 ])
 def test_the_answer_carries_the_emotion_the_robot_would_show(service, state: dict, emotion: str) -> None:
     assert service.policy_request(PolicyRequest(state=state), None).emotion == emotion
+
+
+def test_a_user_id_the_store_cannot_keep_is_refused_before_anything_is_done(service, monkeypatch) -> None:
+    from common.messages.deliberation import GameRequest
+
+    sent = []
+    monkeypatch.setattr(service, "publish", lambda topic, msg, corr=None, robot=None: sent.append(msg))
+    bad = "anna\x00"  # passes the message's checks (1-64 characters); the store refuses a NUL
+    with pytest.raises(ServeError) as err:
+        service.game_request(GameRequest(op="start", user_id=bad), None)
+    assert err.value.code == "invalid" and "NUL" in str(err.value)
+    assert service.brains[service.robot].game is None and sent == []  # no game half begun
+    assert service.game_request(GameRequest(op="start", user_id="bob"), None).ok  # not stuck "busy"
+    for call in (lambda: service.policy_request(PolicyRequest(user_id=bad, state={}), None),
+                 lambda: service.users_request(UsersRequest(op="export", user_id=bad), None)):
+        with pytest.raises(ServeError) as err:
+            call()
+        assert err.value.code == "invalid"
+
+
+@pytest.mark.parametrize("text", ["{not json", '{"game_id": "g1"}'])
+def test_a_saved_game_that_cannot_be_resumed_leaves_the_service_running(service, monkeypatch, text) -> None:
+    import sqlite3
+
+    from common.messages.deliberation import GameRequest
+
+    service.commit("ida", [Update("v", "Root", "[0]", "", 1.0)], {"games": 1}, {"game_id": "g0"})
+    service.store.close()
+    conn = sqlite3.connect(service.store.path)
+    conn.execute("UPDATE active_games SET state = ?", (text,))
+    conn.commit()
+    conn.close()
+    service.on_start()  # the restart: resumes nothing, raises nothing
+    brain = service.brains[service.robot]
+    assert brain.game is None
+    assert any("could not be resumed" in n for n in service.status_notes())
+    assert service.store.load("ida").entries  # what ida learned is still there
+    monkeypatch.setattr(service, "publish", lambda *a, **k: None)
+    assert service.game_request(GameRequest(op="start", user_id="bob"), None).ok

@@ -288,3 +288,16 @@ def test_a_busy_file_gives_store_error_and_writes_nothing(db_path: Path) -> None
         finally:
             other.close()
         assert store.load("alice").seq == 1 and store.load("alice").entries == []
+
+
+@pytest.mark.parametrize(("text", "what"), [("{not json", "not JSON"), ("[1, 2]", "a list, not a game")])
+def test_an_active_game_that_is_not_a_saved_game_is_an_error_naming_the_file_and_robot(store, db_path, text,
+                                                                                         what) -> None:
+    store.commit_update("anna", [], {}, game=("r1", {"round": 1}))
+    conn = sqlite3.connect(db_path)  # edited by hand, or a partly restored backup
+    conn.execute("UPDATE active_games SET state = ?", (text,))
+    conn.commit()
+    conn.close()
+    for read in (lambda: store.active_game("r1"), store.active_games):
+        with pytest.raises(StoreError, match=rf"{db_path}.*robot 'r1' is {what}"):
+            read()
