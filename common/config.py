@@ -1,10 +1,12 @@
 """Typed configuration: a profile YAML file, then ``BRIAN_*`` environment overrides.
 
-A profile (``deploy/<name>.yaml``) has three sections::
+A profile (``deploy/<name>.yaml``) has three sections, each a mapping::
 
     common:   {robot: brian1, time_scale: 1.0}
     network:  {host: 127.0.0.1, base_port: 7460}
     services: {vision: {backend: sim}, physio: {...}, ...}
+
+and, in a multi-host profile, ``deploy: {services: [vision, ...]}`` (what this host runs).
 
 A service's config class declares ``common``, ``network``, ``zenoh`` and one section named
 after the service. Environment variables override the file with ``__`` between levels, for
@@ -302,23 +304,71 @@ def profile_path(profile: str | None = None, path: str | Path | None = None) -> 
     return DEPLOY_DIR / f"{name}.yaml"
 
 
+_SECTIONS = ("common", "network", "services", "deploy")
+
+
 def read_profile(profile: str | None = None, path: str | Path | None = None) -> dict[str, Any]:
-    """Read and interpolate a profile file into plain data."""
+    """Read and interpolate a profile file into plain data.
+
+    Raises:
+        ConfigError: The file cannot be read, is not UTF-8 YAML, or a top-level section is
+            unknown or not a mapping; the message names the file.
+    """
     file = profile_path(profile, path)
     try:
-        text = file.read_text()
+        text = file.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read config file {file}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {file} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     try:
         data = yaml.safe_load(_interpolate(text, dict(os.environ))) or {}
     except yaml.YAMLError as exc:
         raise ConfigError(f"config file {file} is not valid YAML: {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"config file {file} must hold a mapping at the top")
-    unknown = set(data) - {"common", "network", "services", "deploy"}
+    # YAML keys need not be strings (``1: a``), and mixed types do not sort.
+    unknown = sorted(str(k) for k in set(data) - set(_SECTIONS))
     if unknown:
-        raise ConfigError(f"config file {file}: unknown top-level sections {sorted(unknown)}")
+        raise ConfigError(f"config file {file}: unknown top-level sections {unknown}")
+    for name in _SECTIONS:
+        if data.get(name) is not None and not isinstance(data[name], dict):
+            raise ConfigError(f"config file {file}: section {name} must be a mapping (key: value), "
+                              f"not {type(data[name]).__name__} {data[name]!r}")
     return data
+
+
+class DeploySettings(Section):
+    """What one host of a multi-host deployment runs: a profile's ``deploy`` section.
+
+    Attributes:
+        services: The services ``brian up`` (and ``brian doctor``) take for this host; empty: all.
+    """
+
+    services: list[str] = Field(default_factory=list)
+
+    @field_validator("services")
+    @classmethod
+    def _known_services(cls, v: list[str]) -> list[str]:
+        for name in v:
+            if name not in SERVICES:
+                raise ValueError(f"unknown service {name!r}; valid: {', '.join(SERVICES)}")
+        return v
+
+
+def deploy_settings(profile: str | None = None, path: str | Path | None = None) -> DeploySettings:
+    """The ``deploy`` section of a profile (defaults when it has none).
+
+    Raises:
+        ConfigError: The file is bad (see :func:`read_profile`) or the section does not
+            validate; the message names the file.
+    """
+    data = read_profile(profile, path)
+    try:
+        return DeploySettings.model_validate(data.get("deploy") or {})
+    except ValidationError as exc:
+        where = describe(exc, prefix="deploy")
+        raise ConfigError(f"config file {profile_path(profile, path)}: {where}") from None
 
 
 C = TypeVar("C", bound=ServiceConfig)
@@ -339,11 +389,14 @@ def load_config(cls: type[C], service: str, profile: str | None = None, path: st
         raise ConfigError(f"config for {service} ({profile_path(profile, path)}): {exc}") from None
 
 
-def describe(exc: ValidationError) -> str:
-    """A validation error as ``field.path: problem (got value)``, one per field, on one line."""
+def describe(exc: ValidationError, prefix: str = "") -> str:
+    """A validation error as ``field.path: problem (got value)``, one per field, on one line.
+
+    ``prefix`` is put before every field path (the section the model was read from).
+    """
     parts = []
     for err in exc.errors():
-        where = ".".join(str(p) for p in err["loc"]) or "(top)"
+        where = ".".join(str(p) for p in ([prefix] if prefix else []) + list(err["loc"])) or "(top)"
         got = err.get("input")
         shown = "" if isinstance(got, (dict, list)) or got is None else f" (got {got!r})"
         parts.append(f"{where}: {err['msg']}{shown}")

@@ -13,12 +13,44 @@ from __future__ import annotations
 import datetime as dt
 import ipaddress
 import os
+import re
 from collections.abc import Iterable
 from pathlib import Path
 
 from common.security import ROLES, ROUTER
 
 DEFAULT_NAMES = (*ROLES, ROUTER)
+MAX_DAYS = 36500
+"""Longest validity ``brian certs`` makes (100 years; X.509 dates end in 9999)."""
+
+# The name is both a file name in the output folder and the certificate's common name (at most
+# 64 characters), so no path separators, dots or empty names.
+_CERT_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
+
+
+def check_names(names: Iterable[str]) -> list[str]:
+    """The certificate names, each checked to be a plain identifier (``vision``, ``tool-2``).
+
+    Raises:
+        ValueError: A name is empty, not file-name safe, or ``ca`` (the CA's own files).
+    """
+    checked = list(names)
+    if not checked:
+        raise ValueError("no certificate names given")
+    for name in checked:
+        if not _CERT_NAME.match(name):
+            raise ValueError(f"certificate name {name!r} must be letters, digits, '_' and '-' "
+                             f"(1 to 64, starting with a letter or digit)")
+        if name.lower() == "ca":
+            raise ValueError("certificate name 'ca' is the CA's own (ca.pem, ca.key)")
+    return checked
+
+
+def check_days(days: int) -> int:
+    """``days`` of validity, checked to be 1 to :data:`MAX_DAYS` (0 would be expired at once)."""
+    if not 1 <= days <= MAX_DAYS:
+        raise ValueError(f"days must be 1 to {MAX_DAYS}, not {days}")
+    return days
 
 
 def _san(names: Iterable[str]):
@@ -26,10 +58,15 @@ def _san(names: Iterable[str]):
 
     out = []
     for n in names:
+        if not n:
+            raise ValueError("an empty host name among the subject alternative names")
         try:
             out.append(x509.IPAddress(ipaddress.ip_address(n)))
         except ValueError:
-            out.append(x509.DNSName(n))
+            try:
+                out.append(x509.DNSName(n))
+            except ValueError as exc:
+                raise ValueError(f"subject alternative name {n!r}: {exc}") from None
     return x509.SubjectAlternativeName(out)
 
 
@@ -45,12 +82,19 @@ def _write_key(path: Path, key) -> None:
 
 def make_certs(out: Path, names: Iterable[str] = DEFAULT_NAMES, sans: Iterable[str] = (),
                days: int = 825, ca_name: str = "brian-ca") -> list[Path]:
-    """Write ``ca.pem``/``ca.key`` (reused if present) and ``<name>.pem``/``<name>.key``; return the files."""
+    """Write ``ca.pem``/``ca.key`` (reused if present) and ``<name>.pem``/``<name>.key``; return the files.
+
+    Raises:
+        ValueError: A name, a subject alternative name or ``days`` is invalid (see
+            :func:`check_names`, :func:`check_days`); checked before anything is written.
+    """
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
     from cryptography.hazmat.primitives.asymmetric import ec
     from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
+    names, days = check_names(names), check_days(days)
+    alt = _san(["localhost", "127.0.0.1", *sans])
     out.mkdir(parents=True, exist_ok=True)
     now = dt.datetime.now(dt.timezone.utc) - dt.timedelta(minutes=5)
     ca_pem, ca_key_path = out / "ca.pem", out / "ca.key"
@@ -76,7 +120,6 @@ def make_certs(out: Path, names: Iterable[str] = DEFAULT_NAMES, sans: Iterable[s
         _write_key(ca_key_path, ca_key)
         ca_pem.write_bytes(ca_cert.public_bytes(serialization.Encoding.PEM))
         written += [ca_pem, ca_key_path]
-    alt = _san(["localhost", "127.0.0.1", *sans])
     for name in names:
         key = ec.generate_private_key(ec.SECP256R1())
         cert = (

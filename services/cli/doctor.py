@@ -181,16 +181,16 @@ def diagnose(cfg: ServiceConfig, timeout: float = 2.0, services: list[str] | Non
 def run_doctor(profile: str | None, config: Path | None, timeout: float = 2.0, as_json: bool = False,
                console: Any = None) -> int:
     """The ``brian doctor`` command; exit code 1 if any check failed, 2 if the config is bad."""
-    from common.config import read_profile
+    from common.config import deploy_settings
 
     try:
         cfg = load_config(ServiceConfig, "tool", profile=profile, path=config)
-        listed = (read_profile(profile, config).get("deploy") or {}).get("services")
+        listed = deploy_settings(profile, config).services
     except ConfigError as exc:
         report = {"checks": [asdict(Check("config", "fail", str(exc)))], "alive": [], "connect": {}}
         print(json.dumps(report)) if as_json else console.print(f"[red]fail[/red] config: {exc}")
         return 2
-    report = diagnose(cfg, timeout, services=list(listed) if listed else None)
+    report = diagnose(cfg, timeout, services=listed or None)
     failed = any(c["result"] == "fail" for c in report["checks"])
     if as_json:
         print(json.dumps(report))

@@ -15,7 +15,8 @@ from rich.console import Console
 from rich.table import Table
 
 from common.config import ConfigError, ServiceConfig, load_config
-from common.topics import SERVICES
+from common.topics import SERVICES, check_robot
+from services.cli.certs import MAX_DAYS, check_names
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Brian: a socially assistive robot on Zenoh.")
 console = Console()
@@ -37,8 +38,30 @@ def _add_service_tools() -> None:
 
 _add_service_tools()
 
+
+def _robot_id(value: str | None) -> str | None:
+    """Typer callback: a ``--robot`` that is not a valid robot id is a usage error."""
+    if value is None:
+        return None
+    try:
+        return check_robot(value)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
+def _cert_names(value: str | None) -> str | None:
+    """Typer callback: every name in a comma-separated ``--names`` must be a valid certificate name."""
+    try:
+        if value is not None:
+            check_names(value.split(","))
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    return value
+
+
 ProfileOpt = Annotated[Optional[str], typer.Option("--profile", "-p", help="deploy/<profile>.yaml (default: local)")]
 ConfigOpt = Annotated[Optional[Path], typer.Option("--config", "-c", help="A config file instead of a profile")]
+RobotOpt = Annotated[Optional[str], typer.Option(help="Robot id (default: the profile's)", callback=_robot_id)]
 
 
 def _env(profile: str | None, config: Path | None) -> dict[str, str]:
@@ -52,14 +75,14 @@ def _env(profile: str | None, config: Path | None) -> dict[str, str]:
 
 def _profile_services(profile: str | None, config: Path | None) -> list[str]:
     """The services this host runs: the profile's ``deploy.services``, else all of them."""
-    from common.config import read_profile
+    from common.config import deploy_settings
 
     try:
-        listed = (read_profile(profile, config).get("deploy") or {}).get("services")
+        listed = deploy_settings(profile, config).services
     except ConfigError as exc:
         err.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None
-    return list(listed) if listed else list(SERVICES)
+    return listed or list(SERVICES)
 
 
 @app.command()
@@ -141,7 +164,7 @@ def _tool_config(profile: str | None, config: Path | None) -> ServiceConfig:
 def status(
     profile: ProfileOpt = None,
     config: ConfigOpt = None,
-    robot: Annotated[Optional[str], typer.Option(help="Robot id (default: the profile's)")] = None,
+    robot: RobotOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON")] = False,
 ) -> None:
     """Which services are alive where, with their state and counters."""
@@ -172,14 +195,26 @@ def status(
     console.print(table if rows else "no service is alive")
 
 
+def _key_expr(expr: str) -> str:
+    """``expr`` if Zenoh accepts it as a key expression, else exit 2 with Zenoh's reason."""
+    import zenoh
+
+    try:
+        zenoh.KeyExpr(expr)
+    except zenoh.ZError as exc:
+        err.print(f"[red]error:[/red] {str(exc).split(' at /')[0]}")
+        raise typer.Exit(2) from None
+    return expr
+
+
 @app.command()
 def echo(
     key: Annotated[str, typer.Argument(help="A stream (vision/events), or a key expression (brian/**)")],
     profile: ProfileOpt = None,
     config: ConfigOpt = None,
-    robot: Annotated[Optional[str], typer.Option(help="Robot id (default: the profile's)")] = None,
-    count: Annotated[int, typer.Option(help="Stop after this many messages (0: never)")] = 0,
-    timeout: Annotated[float, typer.Option(help="Stop after this many seconds (0: never)")] = 0.0,
+    robot: RobotOpt = None,
+    count: Annotated[int, typer.Option(min=0, help="Stop after this many messages (0: never)")] = 0,
+    timeout: Annotated[float, typer.Option(min=0.0, help="Stop after this many seconds (0: never)")] = 0.0,
 ) -> None:
     """Print decoded messages live, one JSON line each (like ``ros2 topic echo``)."""
     from common.bus import Inbox, ZenohBus
@@ -187,7 +222,7 @@ def echo(
 
     cfg = _tool_config(profile, config)
     rb = robot or cfg.common.robot
-    expr = key if key.startswith("brian/") else f"brian/{rb}/{key}"
+    expr = _key_expr(key if key.startswith("brian/") else f"brian/{rb}/{key}")
     inbox = Inbox()
     seen = 0
     deadline = time.monotonic() + timeout if timeout else None
@@ -229,12 +264,20 @@ def router(profile: ProfileOpt = None, config: ConfigOpt = None,
 @app.command()
 def certs(out_dir: Annotated[Path, typer.Argument(help="Folder for ca.pem and <name>.pem/.key")],
           san: Annotated[Optional[str], typer.Option(help="Extra host names/IPs the router is reached at, comma-separated")] = None,
-          names: Annotated[Optional[str], typer.Option(help="Certificates to make (default: every service, router, tool)")] = None,
-          days: Annotated[int, typer.Option(help="Validity in days")] = 825) -> None:
+          names: Annotated[Optional[str], typer.Option(help="Certificates to make, comma-separated (default: every "
+                                                            "service, router, tool)", callback=_cert_names)] = None,
+          days: Annotated[int, typer.Option(min=1, max=MAX_DAYS, help="Validity in days")] = 825) -> None:
     """Make a CA and one mTLS certificate per service, the router and tools (CN = name)."""
     from services.cli.certs import DEFAULT_NAMES, make_certs
 
-    files = make_certs(out_dir, names.split(",") if names else DEFAULT_NAMES, san.split(",") if san else (), days)
+    try:
+        files = make_certs(out_dir, names.split(",") if names else DEFAULT_NAMES, san.split(",") if san else (), days)
+    except ValueError as exc:
+        err.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    except OSError as exc:
+        err.print(f"[red]error:[/red] cannot write certificates to {out_dir}: {exc.strerror}")
+        raise typer.Exit(2) from None
     console.print(f"wrote {len(files)} files to {out_dir} (keep *.key private; copy ca.pem and each host's own pair)")
 
 

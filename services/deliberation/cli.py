@@ -109,10 +109,12 @@ def train(
 
 @app.command("fit-user-model")
 def fit_user_model(
-    log: Annotated[Path, typer.Argument(help="Interaction log: JSON lines {\"robot\": kind, \"person\": action}")],
+    log: Annotated[Path, typer.Argument(exists=True, dir_okay=False, readable=True,
+                                        help="Interaction log: JSON lines {\"robot\": kind, \"person\": action}")],
     out: Annotated[Path, typer.Option(help="The fitted user-model file to write")],
-    prior: Annotated[Optional[Path], typer.Option(help="Model whose other parameters (and rows without data) "
-                                                        "are kept (default: the shipped one)")] = None,
+    prior: Annotated[Optional[Path], typer.Option(exists=True, dir_okay=False, readable=True,
+                                                  help="Model whose other parameters (and rows without data) "
+                                                       "are kept (default: the shipped one)")] = None,
     smoothing: Annotated[float, typer.Option(min=0.0, help="Additive smoothing per cell")] = 1.0,
 ) -> None:
     """Re-estimate the bi-gram P(person's action | robot's last action kind) from a recorded log."""
@@ -125,6 +127,8 @@ def fit_user_model(
         write_user_model(base, table, out)
     except ValueError as exc:
         raise _fail(str(exc)) from None
+    except OSError as exc:
+        raise _fail(f"{exc.filename}: {exc.strerror}") from None
     counts: dict[str, int] = {}
     for kind, _ in pairs:
         counts[kind] = counts.get(kind, 0) + 1

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+from pydantic import ValidationError
 
 from common.config import ConfigError, load_config
 
@@ -23,6 +24,11 @@ ProfileOpt = Annotated[Optional[str], typer.Option("--profile", "-p", help="depl
 
 
 def _settings(profile: str | None, **overrides: object):
+    """The profile's speech settings with the command line's ``overrides`` (None: not given).
+
+    The overrides are validated like the config file's values (``model_copy`` would not), so
+    ``--reject-below nan`` is refused instead of turning rejection off.
+    """
     from services.speech.config import SpeechConfig
 
     try:
@@ -30,7 +36,15 @@ def _settings(profile: str | None, **overrides: object):
     except ConfigError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
-    return s.model_copy(update={k: v for k, v in overrides.items() if v is not None})
+    given = {k: v for k, v in overrides.items() if v is not None}
+    try:
+        return type(s).model_validate({**s.model_dump(), **given})
+    except ValidationError as exc:
+        for problem in exc.errors():
+            loc = problem["loc"]
+            where = f"--{str(loc[0]).replace('_', '-')} {problem['input']!r}: " if loc else ""
+            typer.echo(f"error: {where}{problem['msg']}", err=True)
+        raise typer.Exit(2) from None
 
 
 @app.command()

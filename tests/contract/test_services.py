@@ -113,3 +113,40 @@ def test_the_data_directory_follows_xdg_and_ignores_an_empty_or_relative_value(m
     for ignored in ("", "relative/dir"):  # the XDG spec: such values are to be ignored
         monkeypatch.setenv("XDG_DATA_HOME", ignored)
         assert CommonSettings().data_dir == Path.home() / ".local" / "share" / "brian"
+
+
+@pytest.mark.parametrize("text, problem", [
+    (b"services: [vision, speech]\n", "services must be a mapping"),
+    (b"deploy: [vision]\n", "deploy must be a mapping"),
+    (b"common: {robot: brian1}\nnetwork: tcp\n", "network must be a mapping"),
+    (b"common:\n  robot: caf\xe9\n", "not UTF-8"),
+    (b"1: a\nfoo: b\n", r"unknown top-level sections \['1', 'foo'\]"),
+])
+def test_a_profile_of_the_wrong_shape_or_encoding_is_a_config_error_naming_the_file(
+        tmp_path, text: bytes, problem: str) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(text)
+    with pytest.raises(ConfigError, match=f"bad.yaml.*{problem}"):
+        load_config(service_class("vision").config_class, "vision", path=bad)
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("deploy: [vision]\n", "deploy must be a mapping"),
+    ("deploy: {services: vision}\n", "deploy.services: Input should be a valid list"),
+    ("deploy: {services: [vision, teleporter]}\n", "unknown service 'teleporter'"),
+    ("deploy: {servics: [vision]}\n", "deploy.servics: Extra inputs are not permitted"),
+])
+def test_the_deploy_section_is_checked_and_names_the_file(tmp_path, text: str, problem: str) -> None:
+    from common.config import deploy_settings
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    with pytest.raises(ConfigError, match=f"bad.yaml.*{problem}"):
+        deploy_settings(path=bad)
+
+
+def test_the_deploy_section_lists_the_services_of_a_host() -> None:
+    from common.config import deploy_settings
+
+    assert deploy_settings(profile="robot").services == ["vision", "speech", "physio", "actuation"]
+    assert deploy_settings(profile="local").services == []

@@ -95,3 +95,20 @@ def test_doctor_reports_a_refused_endpoint_in_words(tmp_path) -> None:
     reach = [c for c in report["checks"] if c["what"].startswith("reach")]
     assert reach[0]["result"] == "fail" and "refused" in reach[0]["detail"]
     assert report["connect"]["every host (services and tools)"] == [f"tcp/127.0.0.1:{port}"]
+
+
+@pytest.mark.parametrize("kwargs, problem", [
+    ({"days": 0}, "days must be"),
+    ({"days": -5}, "days must be"),
+    ({"names": ["vision", ""]}, "certificate name ''"),
+    ({"names": ["../evil"]}, "certificate name '../evil'"),
+    ({"names": ["ca"]}, "'ca' is the CA's"),
+    ({"names": ["vision"], "sans": ["edge.local", ""]}, "empty host name"),
+])
+def test_make_certs_refuses_bad_arguments_before_writing_anything(tmp_path, kwargs, problem) -> None:
+    from services.cli.certs import make_certs
+
+    out = tmp_path / "certs"
+    with pytest.raises(ValueError, match=problem):
+        make_certs(out, **kwargs)
+    assert list(tmp_path.iterdir()) == []
