@@ -70,6 +70,15 @@ class Game:
         self.flip(0)
         self.flip(1)
 
+    def leave_one_pair(self) -> None:
+        """Seven pairs found: the last pair is at cells 0 and 2, every other cell empty."""
+        g = self.brain.game
+        assert g is not None
+        g.view.pairs_found = 7
+        for i in range(N_CELLS):
+            if i not in (0, 2):
+                self.states[i] = g.view.states[i] = "empty"
+
     def reactions(self) -> list[Any]:
         return [d for d in self.host.decisions() if d.trigger.startswith("round_")]
 
@@ -216,12 +225,7 @@ def test_a_behaviour_still_running_at_the_settle_time_queues_the_reaction() -> N
 
 def test_the_last_pair_taken_before_the_settle_time_is_answered_by_the_closing_line(monkeypatch) -> None:
     game = Game(outcome_settle_on_high=False)
-    g = game.brain.game
-    assert g is not None
-    g.view.pairs_found = 7  # one pair left on the board: cells 0 and 2
-    for i in range(N_CELLS):
-        if i not in (0, 2):
-            game.states[i] = g.view.states[i] = "empty"
+    game.leave_one_pair()
     game.flip(0)
     game.flip(2)
     assert game.host.settle_timers()

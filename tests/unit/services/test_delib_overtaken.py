@@ -8,7 +8,6 @@ anything else the robot is saying is never cut off: what the person did waits fo
 from __future__ import annotations
 
 from common import topics
-from common.game import N_CELLS
 from common.messages.actuation import ActionStatus
 from services.deliberation.policy import Choice
 from tests.unit.services.test_delib_outcome_settle import Game
@@ -104,12 +103,7 @@ def test_a_round_reaction_cuts_short_the_instruction_to_turn_the_second_card() -
 def test_the_closing_line_cuts_short_the_instruction_to_take_the_last_pair() -> None:
     game = Game(outcome_settle_on_high=False)
     game.host.policy.choose = lambda s: Choice("instruct.remove_pair")  # type: ignore[method-assign]
-    g = game.brain.game
-    assert g is not None
-    g.view.pairs_found = 7  # one pair left on the board: cells 0 and 2
-    for i in range(N_CELLS):
-        if i not in (0, 2):
-            game.states[i] = g.view.states[i] = "empty"
+    game.leave_one_pair()
     game.flip(0)
     game.flip(2)
     game.host.settle_timers()[0].fn()
