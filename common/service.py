@@ -179,7 +179,11 @@ class Service:
         """Called on the loop thread once everything is declared; an exception here stops the service."""
 
     def on_stop(self) -> None:
-        """Called on the loop thread before the bus closes: finish or abandon work cleanly."""
+        """Called on the loop thread before the bus closes: finish or abandon work cleanly.
+
+        Runs once configure has completed, even if the bus or on_start failed afterwards, so it
+        must cope with a service that was configured but never started.
+        """
 
     def on_peer(self, service: str, alive: bool) -> None:
         """Called when a watched service appears or disappears."""
@@ -296,13 +300,20 @@ class Service:
         self._inbox.wake()
 
     def stop(self) -> None:
-        """Finish: the on_stop hook, then undeclare everything and close the session."""
+        """Finish: the on_stop hook, then undeclare everything and close the session.
+
+        on_stop runs only if :meth:`configure` completed: a service whose configure failed
+        has nothing of its own to release, and its half-built attributes would only turn the
+        real error into a second one.
+        """
         if self.state == "stopped":
             return
+        configured = self.state != "created"
         self.state = "stopping"
         self._inline_ok = False
-        with self._handling:
-            self._safe(self.on_stop)
+        if configured:
+            with self._handling:
+                self._safe(self.on_stop)
         if self.bus is not None:
             self.bus.close()
         self.state = "stopped"

@@ -24,12 +24,23 @@ and, if rejected, counted under its reason (:attr:`HeartRatePipeline.counters`):
 
 **The output grid.** Samples are emitted at every multiple of
 :attr:`PipelineConfig.period_ns` (500 ms at 2 Hz) from the first time seen onwards: one per
-grid point, none skipped, whatever the input rate. A grid point ``g`` is emitted as soon as
-time reaches ``g``, and it reflects the readings with time ``<= g`` received by then (a
-reading fed at exactly ``g`` counts, unless time had already been advanced to ``g``). The
-value is the **latest accepted reading**, not a mean of the readings in the slot: that is how
-the emWave was read at 2 Hz (values repeat when the source is slower), it does not depend on
-the source's rate, and a rejected reading cannot leak into a slot mean. A sample is invalid:
+grid point, none skipped (but see long gaps, below), whatever the input rate. A grid point
+``g`` is emitted as soon as time reaches ``g``, and it reflects the readings with time
+``<= g`` received by then (a reading fed at exactly ``g`` counts, unless time had already been
+advanced to ``g``). The value is the **latest accepted reading**, not a mean of the readings in
+the slot: that is how the emWave was read at 2 Hz (values repeat when the source is slower), it
+does not depend on the source's rate, and a rejected reading cannot leak into a slot mean.
+
+**Long gaps.** A call that moves time on by more than
+:data:`~services.physio.pipeline_config.MAX_GAP_S` (an hour: a clock jump or a bad time stamp,
+not a pause in a session) walks the grid only until the sensor is reported lost and the latest
+reading is stale, and only while more than ``MAX_GAP_S`` of its span lies ahead. Every later
+grid point would repeat the same invalid sample, so they are skipped up to the last grid point
+at or before the call's time, which is emitted. So no call, however far it moves time, emits
+more than about twice ``MAX_GAP_S`` worth of grid points (``stale_after_s`` and
+``sensor_lost_after_s`` are at most ``MAX_GAP_S``, so a gap is settled by then).
+
+A sample is invalid:
 
 - with ``no_data`` before any reading arrived;
 - with ``stale`` once the latest reading is older than ``stale_after_s``;
@@ -80,7 +91,7 @@ from enum import StrEnum
 from statistics import fmean
 from typing import Literal, TypeAlias
 
-from services.physio.pipeline_config import PipelineConfig
+from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
 
 __all__ = [
     "READING_REASONS",
@@ -224,6 +235,7 @@ class HeartRatePipeline:
         self._period_ns = cfg.period_ns
         self._stale_ns = round(cfg.stale_after_s * _NS_PER_S)
         self._lost_ns = round(cfg.sensor_lost_after_s * _NS_PER_S)
+        self._max_gap_ns = round(MAX_GAP_S * _NS_PER_S)
 
         self._started = False
         self._now_ns = 0
@@ -370,10 +382,21 @@ class HeartRatePipeline:
     def _advance(self, until_ns: int) -> list[Output]:
         out: list[Output] = []
         while self._next_grid_ns <= until_ns:
+            if until_ns - self._next_grid_ns > self._max_gap_ns and self._settled(self._next_grid_ns):
+                # Every grid point up to until_ns would repeat the same invalid sample.
+                self._next_grid_ns = until_ns - until_ns % self._period_ns
             out.extend(self._emit(self._next_grid_ns))
             self._next_grid_ns += self._period_ns
         self._now_ns = max(self._now_ns, until_ns)
         return out
+
+    def _settled(self, g_ns: int) -> bool:
+        """Whether grid point ``g_ns`` and every later one, until the next call, give the same
+        invalid sample and nothing else: the sensor is reported lost (and not yet recovered) and
+        the latest reading, if any, is stale."""
+        if not self._lost or self._accepted_since_lost:
+            return False
+        return self._last_reading_ns is None or g_ns - self._last_reading_ns > self._stale_ns
 
     def _judge(self, t_ns: int, bpm: object, contact: bool | None) -> Reason | None:
         value, reason = self._check_value(bpm, contact)

@@ -6,9 +6,16 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["ArousalRule", "PipelineConfig"]
+__all__ = ["MAX_GAP_S", "ArousalRule", "PipelineConfig"]
 
 ArousalRule = Literal["above", "at_or_above", "abs"]
+
+MAX_GAP_S = 3600.0
+"""The longest stretch without input, in seconds, that the output grid is walked through point
+by point: an hour, far beyond a game session or a pause between games. A longer gap (a clock
+jump, a typo in a recording) is treated as a sensor gap: walked only until the sensor is
+reported lost, then skipped (:mod:`services.physio.pipeline`). A recording row that far from
+both of its neighbours is a bad time (:mod:`services.physio.recording`)."""
 
 
 class PipelineConfig(BaseModel):
@@ -33,7 +40,8 @@ class PipelineConfig(BaseModel):
             no reading could ever be rejected.
         stale_after_s: A reading older than this (strictly) is no longer repeated into the
             output grid; the sample becomes invalid with reason ``"stale"``. Also, the jump
-            filter only compares with an accepted reading that is not stale.
+            filter only compares with an accepted reading that is not stale. At most
+            :data:`MAX_GAP_S`.
         baseline_samples: Number of valid output samples after ``start_game`` whose mean is
             the baseline. The paper uses 10 (5 s at 2 Hz).
         arousal_threshold_bpm: Threshold on ``bpm - baseline`` for high arousal (paper: 5).
@@ -55,7 +63,7 @@ class PipelineConfig(BaseModel):
         lag_slope_samples: Window of that slope, in consecutive valid samples (restarts after an
             invalid one; no compensation until it holds 2).
         sensor_lost_after_s: With no accepted reading for at least this long, the sensor is
-            reported lost (checked on the output grid).
+            reported lost (checked on the output grid). At most :data:`MAX_GAP_S`.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -65,7 +73,7 @@ class PipelineConfig(BaseModel):
     max_bpm: float = Field(default=220.0, gt=0.0, le=300.0)
     max_jump_bpm_per_s: float | None = Field(default=25.0, gt=0.0)
     jump_confirm_readings: int = Field(default=3, ge=2)
-    stale_after_s: float = Field(default=2.0, gt=0.0)
+    stale_after_s: float = Field(default=2.0, gt=0.0, le=MAX_GAP_S)
     baseline_samples: int = Field(default=10, ge=1)
     arousal_threshold_bpm: float = Field(default=5.0, ge=0.0)
     arousal_rule: ArousalRule = "above"
@@ -74,7 +82,7 @@ class PipelineConfig(BaseModel):
     arousal_off_samples: int = Field(default=1, ge=1)
     lag_compensation_s: float | None = Field(default=None, gt=0.0, le=60.0)
     lag_slope_samples: int = Field(default=8, ge=2, le=120)
-    sensor_lost_after_s: float = Field(default=5.0, gt=0.0)
+    sensor_lost_after_s: float = Field(default=5.0, gt=0.0, le=MAX_GAP_S)
 
     @model_validator(mode="after")
     def _check_range(self) -> PipelineConfig:

@@ -19,7 +19,12 @@ or ``tick``; the row is then that event). Other columns are ignored.
 
 A row that cannot be used is kept as a :class:`RowError` with its line number and a reason
 (``replay.malformed``, ``replay.bad_time``, ``replay.not_numeric``, ``replay.bad_flag``,
-``replay.unknown_type``); the rest of the file still plays.
+``replay.unknown_type``); the rest of the file still plays. A row whose time is more than
+:data:`~services.physio.pipeline_config.MAX_GAP_S` (an hour) away from both the row before and
+the row after it, on the same side, is a ``replay.bad_time`` too: its neighbours agree with each
+other, so it is a typo or a clock glitch, and played it would send the pipeline's clock far
+ahead and make every later row out of order. A jump that the following rows share is a pause
+(see the pipeline's long gaps).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from typing import Any, Literal, TextIO
 from pydantic import ValidationError
 
 from common.config import ConfigError
-from services.physio.pipeline_config import PipelineConfig
+from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
 from services.physio.timeline import Entry, InputKind, entry_from_dict, entry_to_dict
 
 __all__ = ["FORMAT", "Item", "Recorder", "Recording", "RowError", "read_recording", "session_path"]
@@ -164,10 +169,21 @@ def _contact_from(v: Any) -> bool | None:
     raise _RowProblem("replay.bad_flag", f"contact {v!r} is not a yes/no flag")
 
 
+def _kind_from(row: dict[str, Any]) -> str:
+    if row.get("type") is not None:
+        field_name, kind = "type", row["type"]
+    elif row.get("event") not in (None, ""):
+        field_name, kind = "event", row["event"]
+    else:
+        return "reading"
+    if not isinstance(kind, str):
+        raise _RowProblem("replay.unknown_type", f"{field_name} {kind!r} is not a row type "
+                                                 f"(expected reading, tick or game_started)")
+    return kind
+
+
 def _item_from(row: dict[str, Any], line: int) -> Item:
-    kind = row.get("type")
-    if kind is None:
-        kind = row.get("event") or "reading"
+    kind = _kind_from(row)
     if kind == "reading":
         return Item("reading", _time_from(row), _bpm_from(row.get("bpm")), _contact_from(row.get("contact")), line)
     if kind in _EVENTS:
@@ -253,6 +269,35 @@ def _read_csv(text: TextIO, rec: Recording) -> None:
             rec.errors.append(RowError(number, exc.reason, str(exc)))
 
 
+def _drop_far_times(rec: Recording) -> None:
+    """Turn each row whose time is more than ``MAX_GAP_S`` from both neighbouring rows, on the
+    same side, into a ``replay.bad_time`` error: the rows around it agree with each other, so it
+    is a typo or a clock glitch, not a pause (which the rows after it would share)."""
+    items, far_ns = rec.items, round(MAX_GAP_S * 1e9)
+    kept: list[Item] = []
+    for k, item in enumerate(items):
+        if 0 < k < len(items) - 1:
+            prev, nxt = items[k - 1], items[k + 1]
+            since, until = item.t_ns - prev.t_ns, item.t_ns - nxt.t_ns
+            if min(since, until) > far_ns or max(since, until) < -far_ns:
+                rec.errors.append(RowError(item.line, "replay.bad_time", (
+                    f"time {_seconds(item.t_ns)} s is {_gap(since)} line {prev.line} and {_gap(until)} line "
+                    f"{nxt.line}: a jump of over {MAX_GAP_S:g} s that neither neighbour shares; row not played")))
+                continue
+        kept.append(item)
+    if len(kept) < len(items):
+        rec.items = kept
+        rec.errors.sort(key=lambda e: e.line)
+
+
+def _seconds(ns: int) -> str:
+    return format((Decimal(ns) / _NS).normalize(), "f")
+
+
+def _gap(ns: int) -> str:
+    return f"{_seconds(abs(ns))} s {'after' if ns > 0 else 'before'}"
+
+
 def read_recording(path: str | Path, fmt: Literal["auto", "csv", "jsonl"] = "auto", session: int = 1) -> Recording:
     """Read one session of a recording.
 
@@ -280,6 +325,7 @@ def read_recording(path: str | Path, fmt: Literal["auto", "csv", "jsonl"] = "aut
         _read_csv(io.StringIO(text, newline=""), rec)
     else:
         _read_jsonl(io.StringIO(text), rec, session)
+    _drop_far_times(rec)
     if not rec.items:
         problems = f"; first problem: line {rec.errors[0].line}: {rec.errors[0].message}" if rec.errors else ""
         raise ConfigError(f"recording {path} holds no usable reading{problems}")

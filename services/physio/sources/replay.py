@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from common.config import ConfigError
-from services.physio.pipeline_config import PipelineConfig
+from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
 from services.physio.recording import Item, Recording, read_recording
 from services.physio.sources.base import HeartRateSource, SourceHost
 from services.physio.timeline import Entry, PhysioCore
@@ -38,7 +38,9 @@ class Step:
         t_ns: The grid point (recording time).
         items: Recorded calls due by then that have not been played, in file order.
         tick: Whether to advance the pipeline to ``t_ns`` afterwards (False before the
-            first call, so the pipeline's clock starts where the recording does).
+            first call, so the pipeline's clock starts where the recording does, and before
+            a gap of over :data:`~services.physio.pipeline_config.MAX_GAP_S`, which the next
+            call crosses itself).
     """
 
     t_ns: int
@@ -66,9 +68,14 @@ def replay_steps(items: list[Item], period_ns: int, tail_ns: int) -> Iterator[St
     (in file order) is played, then the pipeline is ticked to ``g``. Every later call is at a
     time after ``g``, so the tick only lets samples out sooner; it never changes one. The
     outputs are exactly those of playing the items alone, plus the tail.
+
+    When the next call is more than ``MAX_GAP_S`` after ``g``, the steps jump to it without a
+    tick: the call crosses the gap itself, skipping what the pipeline skips in a long gap
+    (:mod:`services.physio.pipeline`), so no gap costs more steps than ``MAX_GAP_S`` allows.
     """
     if not items:
         return
+    max_gap_ns = round(MAX_GAP_S * _NS_PER_S)
     g = -(-items[0].t_ns // period_ns) * period_ns
     end = max(i.t_ns for i in items) + tail_ns
     i, n = 0, len(items)
@@ -78,10 +85,11 @@ def replay_steps(items: list[Item], period_ns: int, tail_ns: int) -> Iterator[St
         while i < n and items[i].t_ns <= g:
             i += 1
         started = started or i > first
-        yield Step(g, tuple(items[first:i]), started)
+        far = i < n and items[i].t_ns - g > max_gap_ns
+        yield Step(g, tuple(items[first:i]), started and not far)
         if i >= n and g >= end:
             return
-        g += period_ns
+        g = -(-items[i].t_ns // period_ns) * period_ns if far else g + period_ns
 
 
 def play(core: PhysioCore, item: Item) -> list[Entry]:

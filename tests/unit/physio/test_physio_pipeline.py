@@ -22,7 +22,7 @@ from services.physio.pipeline import (
     SensorLost,
     SensorRecovered,
 )
-from services.physio.pipeline_config import PipelineConfig
+from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
 
 S = 1_000_000_000
 HALF = S // 2
@@ -536,6 +536,33 @@ def test_a_tick_back_in_time_emits_nothing() -> None:
     pipe.tick(ns(3.0))
     assert pipe.tick(ns(1.0)) == []
     assert [s.t_ns for s in of(pipe.tick(ns(3.5)), HeartRateSample)] == [ns(3.5)]
+
+
+def test_a_gap_longer_than_the_longest_is_walked_only_until_the_sensor_is_lost() -> None:
+    pipe = HeartRatePipeline()
+    out = feed_on_grid(pipe, 0.0, [70.0] * 4)
+    out += pipe.feed(ns(1e6), 71.0)
+    grid = [s.t_ns for s in of(out, HeartRateSample)]
+    assert of(out, SensorLost) == [SensorLost(ns(6.5), ns(1.5))]
+    assert grid[:14] == [ns(0.5 * i) for i in range(14)], "walked until the sensor is lost and the reading stale"
+    assert grid[14:] == [ns(1e6 - 0.5), ns(1e6)], "then straight to the grid point before the reading"
+    assert sample_at(out, 1e6 - 0.5).reason == "stale"
+    assert sample_at(out, 1e6).valid and of(out, SensorRecovered) == [SensorRecovered(ns(1e6))]
+
+
+@pytest.mark.parametrize("seconds", [1e9, 1.7e9, 9e9])
+def test_a_tick_far_ahead_takes_no_longer_than_the_longest_gap(seconds: float) -> None:
+    pipe = HeartRatePipeline()
+    out = pipe.feed(0, 70.0) + pipe.tick(ns(seconds))
+    assert len(of(out, HeartRateSample)) < 20
+    assert of(out, HeartRateSample)[-1] == HeartRateSample(ns(seconds), None, False, "stale")
+    assert pipe.now_ns == ns(seconds)
+
+
+def test_a_gap_up_to_the_longest_is_walked_grid_point_by_grid_point() -> None:
+    pipe = HeartRatePipeline()
+    out = pipe.feed(0, 70.0) + pipe.feed(ns(MAX_GAP_S), 70.0)
+    assert [s.t_ns for s in of(out, HeartRateSample)] == [ns(0.5 * i) for i in range(round(MAX_GAP_S * 2) + 1)]
 
 
 def test_counters_list_every_reason_from_the_start() -> None:

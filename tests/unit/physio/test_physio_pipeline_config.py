@@ -5,7 +5,7 @@ from __future__ import annotations
 import pydantic
 import pytest
 
-from services.physio.pipeline_config import PipelineConfig
+from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
 
 
 def test_defaults_reproduce_the_paper() -> None:
@@ -39,6 +39,8 @@ def test_unknown_keys_are_rejected() -> None:
         {"smoothing_samples": 0},
         {"stale_after_s": 0},
         {"sensor_lost_after_s": -1},
+        {"stale_after_s": MAX_GAP_S + 1},
+        {"sensor_lost_after_s": 1e9},
         {"max_jump_bpm_per_s": 0},
         {"arousal_rule": "below"},
     ],

@@ -11,7 +11,7 @@ import pytest
 
 from common.config import ConfigError
 from services.physio.config import PhysioSettings, ReplaySettings
-from services.physio.pipeline_config import PipelineConfig
+from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
 from services.physio.recording import Item, Recorder, Recording, read_recording
 from services.physio.sources.replay import ReplaySource, plan_items, play, replay_offline
 from services.physio.timeline import PhysioCore, SampleEntry, SensorEntry
@@ -142,14 +142,7 @@ def test_the_replay_grid_ticks_change_no_output_only_when_it_appears(seed: int) 
     rec = Recording(Path("random"), items=items)
     tail = 6.0
     # Reference: the calls alone, then the grid advanced past the end.
-    core = PhysioCore(cfg)
-    expected = []
-    planned = plan_items(rec, "bus")
-    for item in planned:
-        expected += play(core, item)
-    end = max(i.t_ns for i in planned) + round(tail * S)
-    expected += core.tick(-(-end // cfg.period_ns) * cfg.period_ns)
-    assert replay_offline(rec, cfg, games="bus", tail_s=tail) == expected
+    assert replay_offline(rec, cfg, games="bus", tail_s=tail) == _items_alone(rec, cfg, tail)
 
 
 # --- the file formats --------------------------------------------------------------------------
@@ -235,3 +228,82 @@ def test_a_file_that_is_not_a_usable_recording_fails_at_configure(tmp_path: Path
 def test_the_replay_source_needs_a_path(host) -> None:
     with pytest.raises(ConfigError, match="physio.replay.path"):
         ReplaySource(host, PhysioSettings())
+
+
+# --- bad rows that used to escape or cost without bound ------------------------------------------
+
+
+@pytest.mark.parametrize("field", ["type", "event"])
+@pytest.mark.parametrize("value", [["reading"], {"kind": "reading"}, 7])
+def test_a_row_whose_type_is_not_a_name_is_one_bad_row_and_the_rest_plays(tmp_path: Path, field: str,
+                                                                          value: object) -> None:
+    path = tmp_path / "odd_type.jsonl"
+    path.write_text("\n".join(json.dumps(row) for row in [
+        {"t_s": 0, "bpm": 70}, {"t_s": 1, "bpm": 71}, {field: value, "t_s": 2, "bpm": 72}, {"t_s": 3, "bpm": 73},
+    ]) + "\n")
+    rec = read_recording(path)
+    assert [i.bpm for i in rec.items] == [70, 71, 73]
+    (err,) = rec.errors
+    assert (err.line, err.reason) == (3, "replay.unknown_type")
+    assert field in err.message and repr(value) in err.message
+    assert replay_offline(rec)
+
+
+def _far_time_csv(tmp_path: Path, far_s: float) -> Path:
+    rows = ["t_s,bpm"] + [f"{t},{70 + t % 3}" for t in range(20)] + [f"{far_s:.0f},72"] + \
+           [f"{t},{70 + t % 3}" for t in range(20, 60)]
+    path = tmp_path / "far.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("far_s", [1e5, 1e6, 1.7e9, -1.7e9])
+def test_a_row_far_from_both_its_neighbours_is_a_bad_time_and_the_rest_plays(tmp_path: Path, far_s: float) -> None:
+    rec = read_recording(_far_time_csv(tmp_path, far_s))
+    (err,) = rec.errors
+    assert (err.line, err.reason) == (22, "replay.bad_time")
+    assert "line 21" in err.message and "line 23" in err.message and f"{abs(far_s - 19):.0f} s" in err.message
+    assert [i.t_ns // S for i in rec.items] == list(range(60))
+    core = PhysioCore(PipelineConfig())
+    for item in plan_items(rec):
+        play(core, item)
+    assert core.pipeline.counters["out_of_order"] == 0 and core.pipeline.counters["accepted"] == 60
+    assert len(samples(replay_offline(rec))) < 200
+
+
+def test_a_time_jump_the_rows_after_it_share_is_kept_as_a_pause(tmp_path: Path) -> None:
+    path = tmp_path / "pause.csv"
+    path.write_text("t_s,bpm\n0,70\n1,71\n100000,72\n100001,73\n")
+    rec = read_recording(path)
+    assert rec.errors == [] and [i.bpm for i in rec.items] == [70, 71, 72, 73]
+
+
+def _items_alone(rec: Recording, cfg: PipelineConfig, tail: float) -> list:
+    """What the recording's calls alone give, then the grid advanced ``tail`` seconds past the end."""
+    core = PhysioCore(cfg)
+    expected = []
+    planned = plan_items(rec, "bus")
+    for item in planned:
+        expected += play(core, item)
+    end = max(i.t_ns for i in planned) + round(tail * S)
+    return expected + core.tick(-(-end // cfg.period_ns) * cfg.period_ns)
+
+
+@pytest.mark.parametrize("gap_s", [MAX_GAP_S - 1, MAX_GAP_S - 0.25, MAX_GAP_S, MAX_GAP_S + 0.25, MAX_GAP_S + 0.5,
+                                   MAX_GAP_S + 7, 1e6, 1.7e9])
+@pytest.mark.parametrize("last_before", ["reading", "tick"])
+def test_a_pause_longer_than_the_longest_gap_is_skipped_and_the_replay_ticks_still_change_nothing(
+        gap_s: float, last_before: str) -> None:
+    cfg = PipelineConfig()
+    items = [Item("reading", round(t * S), 70.0 + t % 2) for t in (0.1, 0.6, 1.1, 1.6)]
+    items.append(Item(last_before, round(9.3 * S), 71.0 if last_before == "reading" else None))
+    later = round(9.3 * S + gap_s * S)
+    items += [Item("reading", later + k * S // 2, 72.0) for k in range(4)]
+    rec = Recording(Path("pause"), items=items)
+    out = replay_offline(rec, cfg, games="bus", tail_s=3.0)
+    assert out == _items_alone(rec, cfg, 3.0)
+    grid = sorted(samples(out))
+    if gap_s <= MAX_GAP_S:
+        assert all(b - a == 0.5 for a, b in zip(grid, grid[1:])), "a pause up to the longest gap is walked in full"
+    assert len(grid) < 2 * MAX_GAP_S / 0.5 + 100, "no pause is walked further than the longest gap allows"
+    assert any(e.valid and e.bpm == 72.0 for t, e in samples(out).items() if t * S >= later)

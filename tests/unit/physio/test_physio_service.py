@@ -144,3 +144,13 @@ def test_record_to_writes_a_replayable_session_and_a_bad_path_only_disables_reco
 def test_an_unknown_source_fails_at_configure_listing_all_four() -> None:
     with pytest.raises(ConfigError, match="'pigeon'; valid: ble, replay, serial, sim"):
         service(source="pigeon")
+
+
+def test_a_replay_service_whose_file_is_missing_fails_with_that_reason_alone(tmp_path: Path, caplog) -> None:
+    missing = tmp_path / "missing.jsonl"
+    svc = PhysioService(PhysioConfig(common=CommonSettings(robot="unit"),
+                                     physio=PhysioSettings(source="replay", replay=ReplaySettings(path=missing))))
+    with caplog.at_level(logging.INFO), pytest.raises(ConfigError, match="cannot read recording"):
+        svc.run(install_signals=False)
+    assert svc.counters["handler_errors"] == 0
+    assert not [r for r in caplog.records if r.levelno >= logging.ERROR], "no on_stop traceback before the reason"
