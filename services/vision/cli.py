@@ -26,6 +26,9 @@ from services.vision.config import VisionSettings
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Offline tools of the vision service.")
 out = Console()
 err = Console(stderr=True, soft_wrap=True)
+# Print resolutions of the mat: below 50 dpi the markers are too coarse to find, and 600 dpi
+# already takes 2 GB to draw (the 977 GiB that 100000 dpi asked for raised MemoryError).
+MIN_DPI, MAX_DPI = 50, 600
 
 
 def _fail(message: str, code: int = 2) -> typer.Exit:
@@ -163,7 +166,7 @@ def calibrate(image: Annotated[Path, typer.Argument(help="An image of the mat wi
 @app.command()
 def mat(
     path: Annotated[Path, typer.Argument(help="Output image (PNG)")],
-    dpi: Annotated[int, typer.Option(help="Print resolution")] = 150,
+    dpi: Annotated[int, typer.Option(min=MIN_DPI, max=MAX_DPI, help="Print resolution")] = 150,
 ) -> None:
     """Write the play mat (felt, cell outlines, the four markers) at real size for printing."""
     from services.vision.analyser import layout_of
@@ -180,8 +183,8 @@ def mat(
 def render(
     out_dir: Annotated[Path, typer.Argument(help="Folder for the frames and truth.json")],
     deck: Annotated[str, typer.Option(help="Deck: default, heldout or a folder")] = "default",
-    frames: Annotated[int, typer.Option(help="How many frames")] = 8,
-    seed: Annotated[int, typer.Option(help="Seed of the deal, the states, the camera and the hands")] = 0,
+    frames: Annotated[int, typer.Option(min=1, help="How many frames")] = 8,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the deal, the states, the camera and the hands")] = 0,
 ) -> None:
     """Render frames of a random board state per frame (some with a hand), with the truth of each."""
     from services.vision.decks import DeckError, resolve_deck
@@ -214,9 +217,9 @@ def render(
 def grab(
     path: Annotated[Path, typer.Argument(help="Output image")],
     device: Annotated[str, typer.Option(help="Camera index or device path")] = "0",
-    width: Annotated[int, typer.Option(help="Frame width")] = 640,
-    height: Annotated[int, typer.Option(help="Frame height")] = 480,
-    skip: Annotated[int, typer.Option(help="Frames to drop first (auto exposure settles)")] = 10,
+    width: Annotated[int, typer.Option(min=1, help="Frame width")] = 640,
+    height: Annotated[int, typer.Option(min=1, help="Frame height")] = 480,
+    skip: Annotated[int, typer.Option(min=0, help="Frames to drop first (auto exposure settles)")] = 10,
 ) -> None:
     """Save one frame from a V4L2 webcam, as the ``camera`` source opens it."""
     from services.vision.sources.camera import open_camera

@@ -85,33 +85,65 @@ class KeypointDB:
             DBError: the file is missing, corrupt, not a keypoint database, or of another version.
         """
         p = Path(path)
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                missing = [k for k in _ARRAYS if k not in z.files]
-                if missing:
-                    raise DBError(f"{p} is not a Brian keypoint database (no {missing[0]!r} array)")
-                arrays = {k: z[k] for k in _ARRAYS}
-        except FileNotFoundError:
-            raise DBError(f"keypoint database {p} does not exist (build one with: brian vision enroll DECK)") from None
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise DBError(f"{p} is not a readable keypoint database: {exc}") from None
-        try:
-            header = json.loads(arrays["header"].tobytes().decode())
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise DBError(f"{p}: the database header is corrupt: {exc}") from None
-        if not isinstance(header, dict) or header.get("format") != DB_FORMAT:
-            raise DBError(f"{p} is not a Brian keypoint database (format {header.get('format')!r})")
-        if header.get("version") != DB_VERSION:
-            raise DBError(f"{p} is keypoint database version {header.get('version')}; this Brian reads version "
-                          f"{DB_VERSION}: rebuild it with brian vision enroll")
-        d, pts, lab = arrays["descriptors"], arrays["points"], arrays["labels"]
+        arrays = _read_arrays(p)
+        header = _read_header(p, arrays["header"])
+        d, pts, lab, back = (arrays[k] for k in ("descriptors", "points", "labels", "back"))
         faces = header.get("faces")
-        if (d.ndim != 2 or d.shape[1] != 128 or pts.shape != (len(d), 2) or lab.shape != (len(d),)
-                or not isinstance(faces, list) or not len(d) or lab.min() < 0 or lab.max() >= len(faces)):
-            raise DBError(f"{p}: the database arrays are inconsistent (corrupt file?)")
+        problem = _arrays_problem(d, pts, lab, back, faces)
+        if problem:
+            raise DBError(f"{p}: the database arrays are inconsistent ({problem}; corrupt file?)")
         meta = {k: v for k, v in header.items() if k not in ("format", "version", "faces")}
         return cls(list(faces), d.astype(np.float32), pts.astype(np.float32), lab.astype(np.int32),
-                   arrays["back"].astype(np.uint8), meta)
+                   back.astype(np.uint8), meta)
+
+
+def _read_arrays(p: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            missing = [k for k in _ARRAYS if k not in z.files]
+            if missing:
+                raise DBError(f"{p} is not a Brian keypoint database (no {missing[0]!r} array)")
+            return {k: z[k] for k in _ARRAYS}
+    except FileNotFoundError:
+        raise DBError(f"keypoint database {p} does not exist (build one with: brian vision enroll DECK)") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise DBError(f"{p} is not a readable keypoint database: {exc}") from None
+
+
+_JSON_KINDS = {list: "list", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
+
+
+def _read_header(p: Path, raw: np.ndarray) -> dict[str, Any]:
+    try:
+        header = json.loads(raw.tobytes().decode())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DBError(f"{p}: the database header is corrupt: {exc}") from None
+    if not isinstance(header, dict):
+        kind = _JSON_KINDS.get(type(header), type(header).__name__)
+        raise DBError(f"{p}: the database header is a JSON {kind}, not an object (corrupt file?)")
+    if header.get("format") != DB_FORMAT:
+        raise DBError(f"{p} is not a Brian keypoint database (format {header.get('format')!r})")
+    if header.get("version") != DB_VERSION:
+        raise DBError(f"{p} is keypoint database version {header.get('version')}; this Brian reads version "
+                      f"{DB_VERSION}: rebuild it with brian vision enroll")
+    return header
+
+
+def _arrays_problem(d: np.ndarray, pts: np.ndarray, lab: np.ndarray, back: np.ndarray, faces: Any) -> str | None:
+    """What is wrong with a database's arrays and face list, or None."""
+    if not isinstance(faces, list) or not all(isinstance(f, str) for f in faces):
+        return "the header's faces are not a list of names"
+    if not all(np.issubdtype(a.dtype, np.number) for a in (d, pts, back)) or not np.issubdtype(lab.dtype, np.integer):
+        return "an array is not numeric"
+    if d.ndim != 2 or d.shape[1] != 128 or not len(d) or pts.shape != (len(d), 2) or lab.shape != (len(d),):
+        return f"descriptors {d.shape}, points {pts.shape}, labels {lab.shape}"
+    if lab.min() < 0 or lab.max() >= len(faces):
+        return f"labels outside the {len(faces)} faces"
+    if not (np.isfinite(d).all() and np.isfinite(pts).all()):
+        return "descriptors or points are not finite"
+    if back.ndim != 2 or not back.size:
+        return f"the card back has shape {back.shape}, not a grey image"
+    return None
 
 
 def card_views(image: np.ndarray, card_px: float) -> list[tuple[np.ndarray, float]]:

@@ -127,6 +127,7 @@ class SiftDetector:
             c["catch_up_frames"] = tl.catch_up_frames
             c["skipped_scenes"] = tl.skipped_scenes
             c["passing_hands"] = tl.passing_hands
+            c["misstamped_boards"] = tl.misstamped_boards
         return c
 
     def close(self) -> None:

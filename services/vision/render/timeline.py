@@ -18,6 +18,11 @@ of them shows:
 Frames owed to ended scenes are analysed back to back (see :meth:`SceneTimeline.behind`), so
 the ``max_fps`` cap only paces live frames: the machine works hard only while the world moves.
 At time scale 1 with ``max_fps`` above the frame rate this is exactly a live camera.
+
+The same bound keeps a bad clock cheap: a board stamped more than ``max_lag_s`` before the
+camera's clock is filed at the oldest instant still filmed, one stamped more than that after
+it (a clock far off) is filed now, and passing hands are only drawn for that window, so a
+board from 1970 or a clock that jumps costs what a lag of ``max_lag_s`` costs.
 """
 
 from __future__ import annotations
@@ -73,7 +78,8 @@ class SceneTimeline:
         period_ns: Wall ns between two frames of a camera at the world frame rate.
         frames_per_scene: Frames a still scene gets at least (if it lasts long enough).
         hand_frames: Frames a scene with a hand over the board gets at least.
-        max_lag_ns: Scenes that ended longer ago (wall ns) are not filmed late.
+        max_lag_ns: Scenes that ended longer ago (wall ns) are not filmed late; boards stamped
+            further than this from the clock are filed within it (0: no bound).
         passing_mean_gap_ns: Mean wall ns between passing hands (0: none).
         passing_ns: How long a passing hand stays (wall ns).
         grid_mm: (x0, y0, x1, y1) of the grid, where passing hands reach.
@@ -98,14 +104,17 @@ class SceneTimeline:
     skipped_scenes: int = 0
     catch_up_frames: int = 0
     passing_hands: int = 0
+    misstamped_boards: int = 0
 
-    def add_board(self, board: Any, t_ns: int) -> int:
+    def add_board(self, board: Any, t_ns: int, now: int | None = None) -> int:
         """The world showed ``board`` from ``t_ns``; returns the time it is filed under.
 
         A board that arrives after the camera already filmed that instant starts just after
-        the last frame: what was filmed stays filmed.
+        the last frame: what was filmed stays filmed. Given the clock ``now``, a board stamped
+        more than ``max_lag_ns`` before it is filed at ``now - max_lag_ns`` and one stamped more
+        than that after it at ``now``; both count in ``misstamped_boards``.
         """
-        t = t_ns
+        t = self._within_lag(t_ns, now)
         if self._t_last is not None:
             t = max(t, self._t_last + 1)
         if self._board_ts:
@@ -117,6 +126,12 @@ class SceneTimeline:
             self._next_passing_ns = t + self._gap()
         return t
 
+    def _within_lag(self, t_ns: int, now: int | None) -> int:
+        if now is None or not self.max_lag_ns or abs(t_ns - now) <= self.max_lag_ns:
+            return t_ns
+        self.misstamped_boards += 1
+        return now - self.max_lag_ns if t_ns < now else now
+
     def _gap(self) -> int:
         return int(self.rng.expovariate(1.0) * self.passing_mean_gap_ns)
 
@@ -127,6 +142,10 @@ class SceneTimeline:
             bisect.insort(self._bounds, t)
 
     def _grow_passing(self, now: int) -> None:
+        if self._next_passing_ns is not None and self.max_lag_ns:
+            # A hand before the oldest instant still filmed would never be seen; drawing them all
+            # after a clock jump would take time and memory in proportion to the jump.
+            self._next_passing_ns = max(self._next_passing_ns, now - self.max_lag_ns)
         while self._next_passing_ns is not None and self._next_passing_ns <= now:
             start = max(self._next_passing_ns, (self._t_last or 0) + 1)
             x0, y0, x1, y1 = self.grid_mm

@@ -61,6 +61,7 @@ class RendererSource:
         self._deck_faces = list(ctx.deck.faces)
         self._faces: tuple[int, ...] | None = None
         self._warned_names = False
+        self._warned_stamp = False
         self._now = now
         self._n = 0
         self.max_fps: float | None = None
@@ -73,7 +74,15 @@ class RendererSource:
         if self._faces is not None and tuple(msg.faces) != self._faces:
             self.renderer.deal()  # a new deal: the cards are laid out afresh
         self._faces = tuple(msg.faces)
-        self.timeline.add_board(msg, msg.t_ns)
+        now = self._now()
+        misstamped = self.timeline.misstamped_boards
+        filed = self.timeline.add_board(msg, msg.t_ns, now)
+        if self.timeline.misstamped_boards > misstamped and not self._warned_stamp:
+            # Once: a clock that is off stays off; detector.misstamped_boards counts the rest.
+            off_s, side = abs(now - msg.t_ns) / 1e9, "before" if msg.t_ns < now else "after"
+            log.warning("sim/board stamped %.1f s %s this clock (t_ns=%d): filed %.1f s before it instead; are the "
+                        "clocks of the sim and vision hosts in step?", off_s, side, msg.t_ns, (now - filed) / 1e9)
+            self._warned_stamp = True
         self.problem = None
 
     def open(self) -> None:

@@ -120,6 +120,30 @@ def test_render_writes_frames_with_their_truth(tmp_path: Path) -> None:
     assert [t["image"] for t in truth] == ["frame000.png", "frame001.png"] and truth[1]["hand"]
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["mat", "mat.png", "--dpi", "0"], "--dpi': Input should be greater than or equal to 50"),
+        (["mat", "mat.png", "--dpi", "100000"], "--dpi': Input should be less than or equal to 600"),  # 977 GiB
+        (["render", "out", "--frames", "-1"], "--frames': Input should be greater than or equal to 1"),
+        (["render", "out", "--frames", "0"], "--frames': Input should be greater than or equal to 1"),
+        (["render", "out", "--seed", "-1"], "--seed': Input should be greater than or equal to 0"),
+        (["grab", "x.png", "--width", "0"], "--width': Input should be greater than or equal to 1"),
+        (["grab", "x.png", "--height", "-480"], "--height': Input should be greater than or equal to 1"),
+        (["grab", "x.png", "--skip", "-1"], "--skip': Input should be greater than or equal to 0"),
+    ],
+    ids=["dpi 0", "dpi huge", "frames -1", "frames 0", "seed -1", "width 0", "height -480", "skip -1"],
+)
+def test_an_out_of_range_option_is_refused_naming_it_and_nothing_is_written(tmp_path: Path, monkeypatch, args,
+                                                                            message) -> None:
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2, res.output
+    assert f"Invalid value for '{message}" in " ".join(res.output.replace("│", " ").split())
+    assert res.exception is None or isinstance(res.exception, SystemExit)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_grab_names_a_missing_camera(tmp_path: Path) -> None:
     res = runner.invoke(app, ["grab", str(tmp_path / "x.png"), "--device", str(tmp_path / "video5")])
     assert res.exit_code == 2 and "video5 does not exist" in res.output

@@ -12,7 +12,7 @@ import pytest
 
 from services.vision.decks import load_deck
 from services.vision.enrol import report
-from services.vision.keypoints import DB_VERSION, DBError, KeypointDB, enrol
+from services.vision.keypoints import DB_VERSION, DBError, KeypointDB, cached_db, enrol
 from tests.unit.vision.support import CARD_PX
 
 
@@ -36,11 +36,18 @@ def test_every_face_is_enrolled_at_several_scales(default_db) -> None:
     assert counts.min() >= 150, dict(zip(default_db.faces, counts.tolist(), strict=True))
 
 
+def _good_header(db: KeypointDB) -> dict:
+    return {"format": "brian-vision-keypoints", "version": DB_VERSION, "faces": db.faces}
+
+
 def _write_with_header(path: Path, db: KeypointDB, **header) -> None:
-    base = {"format": "brian-vision-keypoints", "version": DB_VERSION, "faces": db.faces}
-    base.update(header)
-    np.savez(path, header=np.frombuffer(json.dumps(base).encode(), np.uint8), descriptors=db.descriptors,
-             points=db.points, labels=db.labels, back=db.back)
+    _write_raw(path, db, {**_good_header(db), **header})
+
+
+def _write_raw(path: Path, db: KeypointDB, header: object, **arrays: np.ndarray) -> None:
+    """``db`` written with any JSON value as its header and any of its arrays replaced."""
+    contents = {"descriptors": db.descriptors, "points": db.points, "labels": db.labels, "back": db.back, **arrays}
+    np.savez(path, header=np.frombuffer(json.dumps(header).encode(), np.uint8), **contents)
 
 
 @pytest.mark.parametrize(
@@ -53,8 +60,15 @@ def _write_with_header(path: Path, db: KeypointDB, **header) -> None:
         (lambda p, db: _write_with_header(p, db, format="other"), "not a Brian keypoint database"),
         (lambda p, db: _write_with_header(p, db, version=DB_VERSION + 1), "version 2.*rebuild it"),
         (lambda p, db: _write_with_header(p, db, faces=["one"]), "inconsistent"),
+        (lambda p, db: _write_raw(p, db, ["brian-vision-keypoints", 1]), "header is a JSON list, not an object"),
+        (lambda p, db: _write_raw(p, db, _good_header(db), back=np.zeros(3, np.uint8)), "card back.*shape \\(3,\\)"),
+        (lambda p, db: _write_raw(p, db, _good_header(db), back=np.zeros((0, 0), np.uint8)), "card back.*shape"),
+        (lambda p, db: _write_raw(p, db, _good_header(db), descriptors=np.full_like(db.descriptors, np.nan)),
+         "not finite"),
+        (lambda p, db: _write_raw(p, db, _good_header(db), labels=db.labels.astype(str)), "inconsistent"),
     ],
-    ids=["missing", "garbage", "truncated", "no header", "wrong format", "newer version", "inconsistent"],
+    ids=["missing", "garbage", "truncated", "no header", "wrong format", "newer version", "inconsistent",
+         "list header", "1-d back", "empty back", "nan descriptors", "text labels"],
 )
 def test_a_bad_database_file_is_refused_with_a_message_naming_it(tmp_path: Path, default_db, make, message) -> None:
     path = tmp_path / "db.npz"
@@ -62,6 +76,14 @@ def test_a_bad_database_file_is_refused_with_a_message_naming_it(tmp_path: Path,
     with pytest.raises(DBError, match=message) as err:
         KeypointDB.load(path)
     assert "db.npz" in str(err.value)
+
+
+def test_a_corrupt_cached_database_is_rebuilt(tmp_path: Path, default_deck, default_db) -> None:
+    path = cached_db(default_deck, CARD_PX, tmp_path)[1]
+    _write_raw(path, default_db, ["brian-vision-keypoints", 1])
+    db, again = cached_db(default_deck, CARD_PX, tmp_path)
+    assert again == path and np.array_equal(db.descriptors, default_db.descriptors)
+    assert KeypointDB.load(path).faces == default_db.faces  # the cache holds a good copy again
 
 
 def test_the_built_in_decks_enrol_without_a_problem(default_deck, default_db, heldout_deck, heldout_db) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from common import topics
@@ -75,10 +76,17 @@ def test_a_flip_in_the_world_becomes_one_event_with_the_face(monkeypatch, vision
     assert svc.counters["detector.sift_runs"] >= 3
 
 
+def _list_header_db(path: Path) -> None:
+    np.savez(path, header=np.frombuffer(b'["brian-vision-keypoints", 1]', np.uint8), descriptors=np.zeros((1, 128)),
+             points=np.zeros((1, 2)), labels=np.zeros(1, np.int32), back=np.zeros((64, 64), np.uint8))
+
+
+@pytest.mark.parametrize("write", [lambda p: p.write_bytes(b"garbage"), _list_header_db],
+                         ids=["garbage", "list header"])
 def test_a_corrupt_database_disables_the_detector_with_a_note_and_the_service_keeps_going(monkeypatch, vision_cache,
-                                                                                        tmp_path: Path) -> None:
+                                                                                        tmp_path: Path, write) -> None:
     bad = tmp_path / "bad.npz"
-    bad.write_bytes(b"garbage")
+    write(bad)
     svc = make(monkeypatch, vision_cache, db=str(bad))
     assert any("keypoint database unusable" in n and "bad.npz" in n for n in svc.status_notes())
     svc.frame()  # observes nothing, raises nothing

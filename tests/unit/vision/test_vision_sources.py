@@ -108,6 +108,19 @@ def _world(faces: list[int], states: list[str], occluded: list[int], t_ns: int) 
                                                           "tree"], states=states, occluded=occluded)
 
 
+def test_the_renderer_files_a_board_stamped_a_year_ago_as_recent_and_warns(default_deck, caplog) -> None:
+    year_ns = 365 * 24 * 3600 * 10**9
+    ctx = SourceContext(VisionSettings(), time_scale=1.0, seed=0, deck=default_deck)
+    src = RendererSource(ctx, now=lambda: year_ns)
+    faces = [i // 2 for i in range(N_CELLS)]
+    src.on_board(_world(faces, ["face_down"] * N_CELLS, [], 0))
+    assert "sim/board stamped 31536000.0 s before this clock" in caplog.text
+    assert src.timeline.misstamped_boards == 1
+    started = time.monotonic()
+    assert src.read().truth.states == ("face_down",) * N_CELLS
+    assert time.monotonic() - started < 5  # a frame, not a year of simulated passing hands
+
+
 def test_the_renderer_films_the_worlds_board_with_the_hand_of_a_move(default_deck) -> None:
     now = [0]
     subscribed = []

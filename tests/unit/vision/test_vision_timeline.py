@@ -89,3 +89,41 @@ def test_passing_hands_are_seeded_and_come_at_about_the_configured_rate() -> Non
     assert sorted(a) == sorted(b)
     assert 30 <= len(a) <= 70  # 120 s at one every 2.5 s (gap + duration)
     assert sorted(hands(2)) != sorted(a)
+
+
+YEAR = 365 * 24 * 3600 * 1000 * MS
+
+
+def _with_passing_hands(**kw) -> SceneTimeline:
+    return SceneTimeline(period_ns=100 * MS, max_lag_ns=300 * MS, passing_mean_gap_ns=2000 * MS, passing_ns=500 * MS,
+                         **kw)
+
+
+def test_a_board_stamped_long_before_the_clock_is_filed_at_the_oldest_instant_still_filmed() -> None:
+    tl = _with_passing_hands()
+    assert tl.add_board(board("a"), 0, now=YEAR) == YEAR - 300 * MS  # 1970 (t_ns=0) seen a year later
+    assert tl.misstamped_boards == 1
+    assert tl.next_shot(YEAR).board.name == "a"
+    assert tl.passing_hands <= 2  # hands drawn for the lag window only, not for a year (that never returned)
+    assert tl.add_board(board("b"), YEAR + 50 * MS, now=YEAR + 50 * MS) == YEAR + 50 * MS
+    shots = [tl.next_shot(YEAR + k * 100 * MS) for k in range(1, 6)]
+    assert shots[-1].board.name == "b" and not shots[-1].catch_up and tl.misstamped_boards == 1
+
+
+def test_a_board_stamped_far_after_the_clock_is_filed_now_and_later_boards_still_come() -> None:
+    tl = _with_passing_hands()
+    tl.add_board(board("a"), 0, now=0)
+    tl.next_shot(0)
+    assert tl.add_board(board("b"), YEAR, now=100 * MS) == 100 * MS
+    assert tl.next_shot(100 * MS).board.name == "b"
+    tl.add_board(board("c"), 150 * MS, now=150 * MS)
+    assert tl.next_shot(200 * MS).board.name == "c"  # not held back until a year from now
+    assert tl.misstamped_boards == 1
+
+
+def test_a_clock_that_jumps_a_day_ahead_costs_no_more_hands_than_the_lag_window() -> None:
+    tl = _with_passing_hands()
+    tl.add_board(board("a"), 0, now=0)
+    tl.next_shot(0)
+    assert tl.next_shot(YEAR // 365).board.name == "a"
+    assert tl.passing_hands <= 2
