@@ -23,6 +23,7 @@ from common.messages.physio import HeartRate, SensorState
 from common.service import Service, on
 from services.physio.config import PhysioConfig
 from services.physio.pipeline import HeartRatePipeline, Reason
+from services.physio.pipeline_config import MAX_GAP_S
 from services.physio.recording import Recorder, session_path
 from services.physio.sources import SOURCES
 from services.physio.sources.base import HeartRateSource
@@ -110,6 +111,16 @@ class PhysioService(Service):
     def feed(self, t_ns: int, bpm: object, contact: bool | None) -> None:
         """One reading from the source, at pipeline time ``t_ns`` (loop thread)."""
         self.counters["readings"] += 1
+        if not self.source.drives_clock and t_ns > self.clock.world_ns() + round(MAX_GAP_S * 1e9):
+            # Taken, it would move the pipeline's clock there, and every reading after it would
+            # be out of order until the clock caught up: the sensor lost for the length of the
+            # error. A clock that is off by less (another host's) still works, just offset.
+            self.counters["reading_rejected"] += 1
+            self.counters["reading_rejected.future"] += 1
+            self._log_limited("reading.future", logging.WARNING, "physio: rejected reading %r stamped %.0f s "
+                              "ahead of this clock (t=%.2f s): future", bpm,
+                              (t_ns - self.clock.world_ns()) / 1e9, t_ns / 1e9)
+            return
         entries = self.core.feed(t_ns, bpm, contact)
         reason = self.core.pipeline.last_rejection
         if reason is None:

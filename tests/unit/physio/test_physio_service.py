@@ -60,6 +60,19 @@ def test_the_sim_source_feeds_the_world_s_readings_in_world_time() -> None:
     assert svc.counters["reading_rejected.no_contact"] == 1
 
 
+def test_a_reading_stamped_far_ahead_of_this_clock_is_refused_and_the_next_ones_still_count(caplog) -> None:
+    svc, _ = service(source="sim")
+    ((_, handler),) = svc._extra_handlers
+    wall = svc.clock.origin_wall_ns + S
+    handler(RawHeartRate(t_ns=wall, bpm=70.0, contact=True), None)
+    with caplog.at_level(logging.WARNING):
+        handler(RawHeartRate(t_ns=wall + 86_400 * S, bpm=71.0, contact=True), None)  # a day ahead: a bad clock
+    assert svc.counters["reading_rejected.future"] == 1 and "ahead of this clock" in caplog.text
+    handler(RawHeartRate(t_ns=wall + S, bpm=72.0, contact=True), None)
+    assert svc.counters["reading.accepted"] == 2  # not lost as out of order
+    assert svc.core.pipeline.now_ns == 40 * S
+
+
 def test_garbage_is_counted_by_reason_and_logged_but_the_service_goes_on(caplog) -> None:
     svc, sent = service(source="sim")
     caplog.set_level(logging.INFO, logger="services.physio.service")
