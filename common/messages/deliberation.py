@@ -118,15 +118,21 @@ class BehaviourCommand(Message):
 
 @register
 class StopCommand(Message):
-    """Halt the robot at once (top priority).
+    """Halt the robot at once (top priority), or cut one behaviour short.
 
-    v1: initial. v2: ``reason`` at most 256 characters.
+    Without ``command_id`` it is the emergency stop: the voice stops, the robot holds where it
+    is, and the queue is dropped. With it, only that command is ended (cut short if it is being
+    performed, dropped if it waits), the robot returns to rest, and what follows it still runs;
+    a command that has already ended is left alone.
+
+    v1: initial. v2: ``reason`` at most 256 characters; ``command_id`` added (optional).
     """
 
     KIND = "deliberation.stop"
     VERSION = 2
 
     reason: Reason = ""
+    command_id: str | None = Field(default=None, min_length=1, max_length=64)
 
 
 @register

@@ -188,7 +188,10 @@ class ActuationService(Service):
 
     @on(topics.DELIB_STOP)
     def halt(self, msg: StopCommand, env: Envelope) -> None:
-        """Stop now: silence the voice, halt the robot, drop the queue."""
+        """Stop now: silence the voice, halt the robot, drop the queue (or end one command only)."""
+        if msg.command_id is not None:
+            self._cut_short(msg.command_id, msg.reason)
+            return
         self.counters["stops"] += 1
         for dropped in self.queue:
             self._report(dropped, "interrupted", error=f"stop: {msg.reason}")
@@ -323,6 +326,19 @@ class ActuationService(Service):
         i = int(audio_pos / LEVEL_HOP_S)
         levels = run.speech.levels
         self.driver.speak(levels[i] if 0 <= i < len(levels) else 0.0)
+
+    def _cut_short(self, command_id: str, reason: str) -> None:
+        """End ``command_id`` only: cut short and back to rest if it is running, dropped if it waits."""
+        self.counters["cut_short"] += 1
+        if self.current is not None and self.current.cmd.command_id == command_id:
+            self._finish("interrupted", error=f"cut short: {reason}")
+            return
+        for cmd in list(self.queue):
+            if cmd.command_id == command_id:
+                self.queue.remove(cmd)
+                self._report(cmd, "interrupted", error=f"cut short: {reason}")
+                return
+        self.counters["cut_short.already_ended"] += 1
 
     def _finish(self, status: str, error: str | None = None, halted: bool = False, then_next: bool = True) -> None:
         run = self.current

@@ -104,7 +104,8 @@ class Transcript:
             )
         elif kind == "actuation.action" and msg.status == "interrupted":  # type: ignore[attr-defined]
             why = msg.error or "interrupted"  # type: ignore[attr-defined]
-            self.c.print(f"{self._t()}  [dim]robot   (cut short: {why})[/dim]")
+            why = why if why.startswith("cut short") else f"cut short: {why}"
+            self.c.print(f"{self._t()}  [dim]robot   ({why})[/dim]")
         elif kind == "physio.sensor_state":
             self.c.print(f"{'':9}  [dim]physio  {msg.state} {msg.detail}[/dim]")  # type: ignore[attr-defined]
         elif kind == "deliberation.game":

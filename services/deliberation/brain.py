@@ -167,7 +167,14 @@ class RobotBrain:
         self.host.policy_begin(self.robot, user, record)
         self.host.publish(topics.DELIB_GAME, GameEvent(event="started", game_id=game_id, user_id=user))
         log.info("%s: game %s started", self.robot, game_id)
-        self._perform(Choice("greet"), trigger="game_start")
+        try:
+            self._perform(Choice("greet"), trigger="game_start")  # commits the game before the greeting
+        except Exception as exc:
+            # Not begun after all (the store failed): the robot stays free for the next start.
+            self.game = None
+            self.host.publish(topics.DELIB_GAME, GameEvent(event="ended", game_id=game_id, user_id=user,
+                                                           reason=f"could not begin: {type(exc).__name__}"))
+            raise
         return GameReply(ok=True, game_id=game_id, active=True, message="started")
 
     def _end_game(self, reason: str, completed: bool) -> None:
@@ -208,6 +215,8 @@ class RobotBrain:
             # "Please take the pair" as the last pair is taken: the closing line cuts it short.
             self._perform(Choice("close"), trigger="game_over", urgent=self._carried_out("removed"))
             return
+        if ev.event == "card_flipped_up" and self._carried_out("card_up"):
+            self._cut_short()  # "turn over a card" to someone who just did; what they did comes next
         if held is not None:
             self._submit(held)
         if outcome is not None:
@@ -415,18 +424,19 @@ class RobotBrain:
         g = self.game
         assert g is not None
         if g.busy is not None:
-            if g.phase == "playing" and self._carried_out(s.trigger):
+            if g.phase == "playing" and (self._carried_out(s.trigger) or self._carried_out(s.after_round)):
                 self._overtake(s)
                 return
             g.queue(s)
             return
         self._decide(s)
 
-    def _carried_out(self, trigger: str) -> bool:
+    def _carried_out(self, trigger: str | None) -> bool:
         """Whether the behaviour being performed is an instruction that ``trigger`` carries out
         (counted: the caller cuts it short)."""
         g = self.game
-        done = g is not None and g.busy is not None and trigger in CARRIED_OUT_BY.get(g.busy_behaviour or "", ())
+        done = (g is not None and g.busy is not None and trigger is not None
+                and trigger in CARRIED_OUT_BY.get(g.busy_behaviour or "", ()))
         if done:
             self.host.counters["instructions_overtaken"] += 1
             log.info("%s: %s overtaken by %s; cut short", self.robot, g.busy_behaviour, trigger)  # type: ignore[union-attr]
@@ -436,13 +446,23 @@ class RobotBrain:
         """The person has done what the running instruction asks: cut it short, answer ``s`` now."""
         g = self.game
         assert g is not None
+        if g.pending is not None and g.pending.trigger != "request":
+            g.pending = None  # what waited behind the instruction is older than this act; a question never is
         if g.busy_trigger in FOLLOW_UP and s.after_round is None and s.trigger in ("flipped_back", "removed"):
             # The instruction was the round's reaction and the person did what it asked before
             # hearing it: this reaction answers the round too, as if they had acted first.
             s = dataclasses.replace(s, after_round=g.busy_trigger)
-        overtaken = g.busy
         if not self._decide(s, urgent=True):  # an urgent command supersedes the instruction
-            self.host.publish(topics.DELIB_STOP, StopCommand(reason=f"{overtaken}: the person has done it"))
+            self._cut_short()
+
+    def _cut_short(self) -> None:
+        """End the instruction being performed, and nothing else (not the emergency stop, which
+        holds the robot where it is): the robot returns to rest, and what comes next waits for
+        actuation's report, as after any behaviour."""
+        g = self.game
+        assert g is not None and g.busy is not None
+        self.host.publish(topics.DELIB_STOP, StopCommand(reason="the person has done it", command_id=g.busy))
+        g.busy_behaviour = None  # ending: nothing more can cut it short
 
     def _decide(self, s: Situation, urgent: bool = False) -> bool:
         """Choose and perform the behaviour for ``s``; False if the policy chose to do nothing."""

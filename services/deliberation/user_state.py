@@ -69,21 +69,23 @@ their act is that event, the act's situation is the one reaction, knowing the ro
 (``Situation.after_round``): the robot does not ask for what was just done."""
 
 
-_ANY_ACT = frozenset({"one_up", "round_matched", "round_mismatched", "flipped_back", "removed", "request"})
+_ANY_ACT = frozenset({"card_up", "one_up", "round_matched", "round_mismatched", "flipped_back", "removed", "request"})
 
 CARRIED_OUT_BY: dict[str, frozenset[str]] = {
     "instruct.remove_pair": frozenset({"removed"}),
     "instruct.flip_back": frozenset({"flipped_back"}),
-    "instruct.flip_second": frozenset({"round_matched", "round_mismatched"}),
-    "instruct.flip_cards": frozenset({"one_up", "round_matched", "round_mismatched"}),
+    "instruct.flip_second": frozenset({"card_up", "round_matched", "round_mismatched"}),
+    "instruct.flip_cards": frozenset({"card_up", "one_up", "round_matched", "round_mismatched"}),
     "instruct.reengage": _ANY_ACT,
 }
 """An instruction -> the situations that mean the person has done what it asks. A behaviour
 runs until actuation reports it ended *or the person acts*: when one of these arrives while its
 instruction is still being performed (typically decided just before the act, so spoken just
 after it), the instruction is cut short and the act answered at once, rather than the robot
-finishing "please take the pair off the board" to someone who just did. Any other behaviour
-(praise, comfort, a help answer) is never cut off mid-sentence: what the person did waits."""
+finishing "please take the pair off the board" to someone who just did. ``card_up`` is a card
+turned over, which is no situation of its own yet (the round, or one card up, comes later): the
+instruction is then only cut short. Any other behaviour (praise, comfort, a help answer) is never
+cut off mid-sentence: what the person did waits."""
 
 
 class HeldReaction:

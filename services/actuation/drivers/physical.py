@@ -35,8 +35,10 @@ times in seconds from the start of the behaviour, at real time (time scale 1).
 from __future__ import annotations
 
 import logging
+import time
 from abc import ABC, abstractmethod
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from common.config import ConfigError
@@ -58,6 +60,33 @@ class TrajectoryPoint:
     def as_data(self) -> dict[str, float]:
         """Plain data: ``{"t": ..., joint: position, ...}``."""
         return {"t": round(self.t, 3), **{k: round(v, 3) for k, v in self.joints.items()}}
+
+
+@dataclass(frozen=True)
+class _Motion:
+    """A trajectory sent at ``start_s`` (the driver's clock) from ``from_pose``."""
+
+    start_s: float
+    from_pose: dict[str, float]
+    points: list[TrajectoryPoint]
+
+    def pose_at(self, t: float, final: dict[str, float]) -> dict[str, float]:
+        """The commanded position of every joint ``t`` trajectory seconds after the start."""
+        pose = dict(final)
+        for j, start in self.from_pose.items():
+            prev_t, prev_v = 0.0, start
+            for p in self.points:
+                if j not in p.joints:
+                    continue
+                if t < p.t:
+                    frac = max(0.0, (t - prev_t) / (p.t - prev_t)) if p.t > prev_t else 1.0
+                    pose[j] = prev_v + (p.joints[j] - prev_v) * frac
+                    break
+                prev_t, prev_v = p.t, p.joints[j]
+        return pose
+
+    def over_by(self, t: float) -> bool:
+        return not self.points or t >= self.points[-1].t
 
 
 class PhysicalDriver(ABC):
@@ -85,6 +114,13 @@ class PhysicalDriver(ABC):
         self.animates = "jaw" in self.joints
         self.pose: dict[str, float] = {j: lim.rest for j, lim in self.joints.items()}
         self.history: deque[Sent] = deque(maxlen=HISTORY)
+        # The joints a gesture moves and an interrupted one brings back to rest: not the face,
+        # which keeps the emotion's expression between behaviours, nor the jaw (the speech's).
+        face = {j for kf in self.cfg.expressions.values() for j in kf} | {"jaw"}
+        self.body = [j for j in self.joints if j not in face]
+        self.time_scale = ctx.time_scale
+        self.now: Callable[[], float] = time.monotonic  # wall seconds (tests set it)
+        self._motion: _Motion | None = None
 
     # -- to implement ------------------------------------------------------------------------
     @abstractmethod
@@ -101,9 +137,16 @@ class PhysicalDriver(ABC):
 
     # -- the driver interface ----------------------------------------------------------------
     def perform(self, act: Performance) -> Sent:
-        """Plan the behaviour's motion, clip it, send it; returns what was sent."""
+        """Plan the behaviour's motion, clip it, send it; returns what was sent.
+
+        If the previous gesture was cut short, this one starts from where that one had brought
+        the robot, so its steps are clipped to the joints' speeds from there.
+        """
+        self.pose = self._pose_now()
         planned = self.plan(act)
+        start = dict(self.pose)
         points, clipped = self.clip(planned)
+        self._motion = _Motion(self.now(), start, points)
         self.send_trajectory(points)
         sent = Sent({"expression": act.emotion, "gesture": act.gesture, "gesture_s": act.gesture_s,
                      "trajectory": [p.as_data() for p in points]}, clipped)
@@ -120,15 +163,42 @@ class PhysicalDriver(ABC):
             self.send_trajectory(points)
 
     def rest(self) -> None:
-        """Close the jaw; the gesture's own keyframes already end where it should rest."""
+        """Close the jaw, and bring the body back to rest if its gesture was cut short.
+
+        A gesture that ran to its end already rests (its keyframes end there); one cut short
+        returns from where it was, each joint at 90 % of its top speed.
+        """
         if "jaw" in self.joints:
             points, _ = self.clip([TrajectoryPoint(0.1, {"jaw": self.joints["jaw"].rest})])
             self.send_trajectory(points)
+        motion, now = self._motion, self.now()
+        if motion is None or motion.over_by((now - motion.start_s) * self.time_scale):
+            return
+        self.pose = self._pose_now()
+        away = {j: abs(self.pose[j] - self.joints[j].rest) for j in self.body}
+        back = {j: self.joints[j].rest for j, d in away.items() if d > 1e-6}
+        if not back:
+            self._motion = None
+            return
+        t = max(away[j] / (0.9 * self.joints[j].max_speed) for j in back)
+        start = dict(self.pose)
+        points, _ = self.clip([TrajectoryPoint(t, back)])
+        self._motion = _Motion(now, start, points)
+        self.send_trajectory(points)
 
     def halt(self) -> None:
-        """Stop all motion now; the next command starts from where the robot stopped."""
+        """Stop all motion now and hold; the next command starts from where the robot stopped."""
+        self.pose = self._pose_now()
+        self._motion = None
         self.stop_motion()
         self.history.append(Sent({"halt": True}))
+
+    def _pose_now(self) -> dict[str, float]:
+        """Where the gesture being performed has brought each joint by now (as commanded)."""
+        motion = self._motion
+        if motion is None:
+            return dict(self.pose)
+        return motion.pose_at((self.now() - motion.start_s) * self.time_scale, self.pose)
 
     # -- planning and limits -----------------------------------------------------------------
     def plan(self, act: Performance) -> list[TrajectoryPoint]:

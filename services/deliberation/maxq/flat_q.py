@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Any
@@ -65,6 +66,8 @@ class FlatQHParams:
     def __post_init__(self) -> None:
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+        if not math.isfinite(self.initial_value):
+            raise ValueError(f"initial_value must be finite, got {self.initial_value}")
         if self.max_episode_steps is not None and self.max_episode_steps <= 0:
             raise ValueError(f"max_episode_steps must be positive, got {self.max_episode_steps}")
 

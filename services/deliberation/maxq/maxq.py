@@ -43,6 +43,7 @@ until it ends; recursively-optimal execution); ``mode="hierarchical_greedy"`` re
 from __future__ import annotations
 
 import itertools
+import math
 import operator
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -128,6 +129,8 @@ class MaxQHParams:
     def __post_init__(self) -> None:
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+        if not math.isfinite(self.initial_value):
+            raise ValueError(f"initial_value must be finite, got {self.initial_value}")
         if not self.epsilon_by_level:
             raise ValueError("epsilon_by_level needs at least one schedule")
         object.__setattr__(self, "epsilon_by_level", tuple(self.epsilon_by_level))

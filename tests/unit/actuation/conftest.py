@@ -58,9 +58,9 @@ class Rig:
         """Deliver a behaviour command as if from the bus."""
         self.svc.command(c, self._env(c))
 
-    def stop(self, reason: str = "test") -> None:
-        """Deliver a stop command."""
-        m = StopCommand(reason=reason)
+    def stop(self, reason: str = "test", command_id: str | None = None) -> None:
+        """Deliver a stop command (for one command only, given its id)."""
+        m = StopCommand(reason=reason, command_id=command_id)
         self.svc.halt(m, self._env(m))
 
     def game(self, event: str) -> None:

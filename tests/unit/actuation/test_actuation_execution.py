@@ -204,3 +204,20 @@ def test_a_hung_synthesiser_fails_the_command_after_the_timeout_and_frees_the_ro
     rig.svc.voice.synth = good
     rig.send(cmd("b", "Hello again."))
     assert rig.pump_until(lambda: rig.ended("b")).status == "completed"
+
+
+def test_a_stop_for_one_command_cuts_it_short_and_the_next_one_still_runs(rig_factory) -> None:
+    rig = rig_factory(time_scale=1, driver="dryrun")
+    rig.send(cmd("a", LONG, gesture="wave"))
+    rig.send(cmd("b", "Next one."))
+    rig.send(cmd("c", "And this one."))
+    rig.pump_until(lambda: rig.status("a", "started"))
+    rig.stop("done already", command_id="c")  # waiting: dropped, nothing else touched
+    assert rig.statuses("c") == ["interrupted"] and rig.statuses("a") == ["started"]
+    rig.stop("done already", command_id="a")  # being performed: cut short, back to rest
+    assert rig.statuses("a") == ["started", "interrupted"]
+    assert rig.status("a", "interrupted").error == "cut short: done already"
+    assert rig.svc.driver.stops == 0  # not the emergency halt
+    rig.pump_until(lambda: rig.status("b", "started"))
+    rig.stop("late", command_id="a")  # already ended: left alone
+    assert rig.statuses("b")[-1] in ("started", "completed") and "interrupted" not in rig.statuses("b")

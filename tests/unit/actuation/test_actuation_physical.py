@@ -43,11 +43,14 @@ def test_every_default_gesture_fits_the_default_limits_and_ends_at_rest(tmp_path
     # The clip would keep any trajectory within the limits, so what is checked is that the
     # defaults never need it: nothing clipped, in any order of gestures and emotions.
     d = driver(tmp_path)
+    clock = [0.0]
+    d.now = lambda: clock[0]
     s = ActuationSettings()
     rest = {j: lim.rest for j, lim in s.physical.joints.items()}
     face = {"brows", "mouth_corners"}
     for emotion in ("happy", "sad", "neutral", "happy"):
         for g, secs in s.gestures.items():
+            clock[0] += 10.0  # each gesture runs to its end
             sent = d.perform(act(g, emotion, secs, cell=cell if g == "point" else None))
             assert sent.clipped == {}, (g, emotion)
             body = {j: v for j, v in d.pose.items() if j not in face}
@@ -94,3 +97,36 @@ def test_the_dryrun_driver_reports_what_was_sent_in_the_started_report(rig_facto
     traj = started.sent["trajectory"]
     assert traj[0] == {"t": 0.45, "brows": 0.5, "mouth_corners": 0.8}
     assert any("head_pan" in p for p in traj)
+
+
+def test_a_gesture_cut_short_returns_to_rest_from_where_it_was_within_the_speed_limits(tmp_path) -> None:
+    d = driver(tmp_path)
+    clock = [100.0]
+    d.now = lambda: clock[0]
+    s = ActuationSettings()
+    d.perform(act("wave", gesture_s=s.gestures["wave"]))  # shoulder to 80 deg by 1.0 s
+    clock[0] += 0.5  # cut short halfway up
+    d.rest()
+    back = d.sent_trajectories[-1]
+    assert len(back) == 1  # one step home
+    shoulder = s.physical.joints["right_shoulder"]
+    assert back[0].joints["right_shoulder"] == shoulder.rest
+    assert back[0].t == pytest.approx(40.0 / (0.9 * shoulder.max_speed))  # from 40 deg, at 90 % of top speed
+    assert d.pose["right_shoulder"] == shoulder.rest
+    clock[0] += 10.0
+    d.rest()  # already at rest: nothing more is sent
+    assert d.sent_trajectories[-1] is back
+
+
+def test_after_a_halt_the_next_gesture_starts_from_where_the_robot_stopped(tmp_path) -> None:
+    d = driver(tmp_path)
+    clock = [100.0]
+    d.now = lambda: clock[0]
+    s = ActuationSettings()
+    d.perform(act("wave", gesture_s=s.gestures["wave"]))
+    clock[0] += 0.5
+    d.halt()
+    assert d.pose["right_shoulder"] == pytest.approx(40.0)  # held where it stopped
+    sent = d.perform(act("nod", gesture_s=s.gestures["nod"]))
+    assert sent.clipped == {}  # the nod does not move the arm...
+    assert d.pose["right_shoulder"] == pytest.approx(40.0)  # ...which is still up, and known to be

@@ -161,3 +161,11 @@ def test_a_value_that_is_not_finite_is_refused_when_loading_and_never_written(tm
     with pytest.raises(ValueError, match="not finite"):
         save_agent(agent, tmp_path / "never.json.gz")
     assert not (tmp_path / "never.json.gz").exists() and not list(tmp_path.glob(".never*"))
+
+
+def test_hyper_parameters_that_are_not_finite_are_refused_when_loading(tmp_path: Path) -> None:
+    agent, _ = trained(2)
+    path = save_agent(agent, tmp_path / "t.json.gz")
+    rewrite(path, lambda d: d["hparams"].__setitem__("initial_value", float("nan")))
+    with pytest.raises(CorruptTablesError, match="initial_value must be finite"):
+        load_maxq(path, fetch_task_graph(LENGTH))

@@ -37,7 +37,7 @@ def test_turning_the_cards_back_during_the_flip_back_instruction_cuts_it_short()
     # Nothing more to say to a calm person who turned them back (the rule policy), so the
     # instruction is stopped rather than superseded.
     (stop,) = stops(game)
-    assert instruction in stop.reason
+    assert stop.command_id == instruction  # that instruction alone, not the emergency stop
     assert game.host.counters["instructions_overtaken"] == 1
     g = game.brain.game
     assert g is not None and g.pending is None  # answered, not queued behind the instruction
@@ -93,11 +93,14 @@ def test_a_round_reaction_cuts_short_the_instruction_to_turn_the_second_card() -
     game.flip(0)
     game.brain._on_idle()  # the person waits: "now turn over a second card"
     assert commands(game)[-1].behaviour == "instruct.flip_second"
-    game.flip(1)
+    instruction = commands(game)[-1]
+    game.flip(1)  # done: the instruction is cut short at once
+    assert [m.command_id for m in stops(game)] == [instruction.command_id]
+    game.brain.action(ActionStatus(command_id=instruction.command_id, status="interrupted", t_ns=0))
     game.heart("high")
-    game.host.settle_timers()[0].fn()  # still being said when the round's reaction is due
+    game.host.settle_timers()[0].fn()
     (reaction,) = game.reactions()
-    assert reaction.user_state == "stressed" and commands(game)[-1].urgent
+    assert reaction.user_state == "stressed"
 
 
 def test_the_closing_line_cuts_short_the_instruction_to_take_the_last_pair() -> None:
@@ -112,3 +115,66 @@ def test_the_closing_line_cuts_short_the_instruction_to_take_the_last_pair() -> 
     game._event("pair_removed", [0, 2])
     close = commands(game)[-1]
     assert close.behaviour == "close" and close.urgent
+
+
+def test_an_act_following_a_held_round_is_answered_knowing_the_round_once_the_instruction_is_cut() -> None:
+    game = Game(outcome_settle_on_high=False)
+    game.flip(0)
+    game.brain._on_idle()  # "now turn over a second card"
+    instruction = commands(game)[-1]
+    assert instruction.behaviour == "instruct.flip_second"
+    game.flip(2)  # they do (a match): the instruction is cut short; the reaction is held for the heart...
+    game.brain.action(ActionStatus(command_id=instruction.command_id, status="interrupted", t_ns=0))
+    game.states[0] = game.states[2] = "empty"
+    game._event("pair_removed", [0, 2])  # ...and they take the pair before it is due
+    assert game.host.counters["instructions_overtaken"] == 1
+    answer = commands(game)[-1]
+    assert answer is not instruction and answer.behaviour == "celebrate"  # the rule's, knowing the round
+
+
+def test_what_waited_behind_an_overtaken_instruction_is_dropped_but_a_question_is_kept() -> None:
+    from services.deliberation.policy import Situation
+
+    game = calm_mismatch_instructed()
+    g = game.brain.game
+    assert g is not None
+    g.pending = Situation("one_up", 1, False, "neutral")  # older than the act that overtakes
+    game.back(0, 1)
+    assert g.pending is None
+    game = calm_mismatch_instructed()
+    g = game.brain.game
+    question = Situation("request", 2, False, "neutral")
+    g.pending = question  # type: ignore[union-attr]
+    game.back(0, 1)
+    assert g.pending is question  # type: ignore[union-attr]
+
+
+def test_turning_over_a_card_cuts_short_the_instruction_to_turn_over_a_card() -> None:
+    game = Game(outcome_settle_on_high=False)
+    game.brain._on_idle()  # nothing up, the person waits: "please turn over a card"
+    instruction = commands(game)[-1]
+    assert instruction.behaviour == "instruct.flip_cards"
+    game.flip(0)
+    (stop,) = stops(game)
+    assert stop.command_id == instruction.command_id and len(commands(game)) == 2  # cut, nothing said yet
+    game.flip(1)  # the round: it waits for actuation's report, as after any behaviour
+    assert stops(game) == [stop] and game.host.counters["instructions_overtaken"] == 1
+    game.brain.action(ActionStatus(command_id=instruction.command_id, status="interrupted", t_ns=0))
+    game.host.settle_timers()[0].fn()
+    assert game.reactions()  # and is answered once the robot is free
+
+
+def test_an_instruction_decided_after_the_round_it_asks_for_is_cut_short_by_the_follow_up() -> None:
+    game = Game(outcome_settle_on_high=False)
+    rule = game.host.policy.choose
+    game.flip(0)
+    game.flip(2)  # a match, its reaction held; vision is late, so the robot still asks for the card:
+    game.host.policy.choose = lambda s: Choice("instruct.flip_second") if s.trigger == "idle" else rule(s)  # type: ignore[method-assign]
+    game.brain._on_idle()
+    instruction = commands(game)[-1]
+    assert instruction.behaviour == "instruct.flip_second"
+    game.states[0] = game.states[2] = "empty"
+    game._event("pair_removed", [0, 2])  # the pair taken: the round it asked for is long done
+    answer = commands(game)[-1]
+    assert answer.urgent and answer.behaviour == "celebrate"
+    assert game.host.counters["instructions_overtaken"] == 1

@@ -97,3 +97,23 @@ def test_a_saved_game_that_cannot_be_resumed_leaves_the_service_running(service,
     assert service.store.load("ida").entries  # what ida learned is still there
     monkeypatch.setattr(service, "publish", lambda *a, **k: None)
     assert service.game_request(GameRequest(op="start", user_id="bob"), None).ok
+
+
+def test_a_store_that_fails_as_the_greeting_is_committed_leaves_no_game_half_begun(service, monkeypatch) -> None:
+    from common.messages.deliberation import GameRequest
+    from services.deliberation.store import StoreError
+
+    sent = []
+    monkeypatch.setattr(service, "publish", lambda topic, msg, corr=None, robot=None: sent.append(msg))
+
+    def locked(*args, **kwargs):
+        raise StoreError("users.sqlite3: database is locked")
+
+    working = service.store.commit_update
+    monkeypatch.setattr(service.store, "commit_update", locked)
+    with pytest.raises(StoreError):
+        service.game_request(GameRequest(op="start", user_id="ida"), None)
+    assert service.brains[service.robot].game is None
+    assert [getattr(m, "event", None) for m in sent] == ["started", "ended"]
+    monkeypatch.setattr(service.store, "commit_update", working)  # the lock is gone
+    assert service.game_request(GameRequest(op="start", user_id="bob"), None).ok  # not stuck "busy"
