@@ -106,7 +106,8 @@ class RobotBrain:
         v = g.view
         return {"game_id": g.game_id, "user_id": g.user_id, "phase": g.phase, "interactions": g.interactions,
                 "helps": g.helps, "clarifications": g.clarifications, "user_state": g.user_state,
-                "last_primitive": self.last_primitive,
+                "last_primitive": self.last_primitive, "held": self._held.trigger,
+                "pending": _waiting(g.pending) if g.pending is not None else None,
                 "view": {"states": v.states, "known": {str(k): f for k, f in v.known.items()},
                          "pairs_found": v.pairs_found, "mismatches": v.mismatches, "rounds": v.rounds,
                          "last_round_matched": v.last_round_matched, "flipped": v.flipped}}
@@ -129,6 +130,11 @@ class RobotBrain:
                                self.host.clock.world_s(), view=view, phase="playing",
                                interactions=int(snap["interactions"]), helps=int(snap["helps"]),
                                clarifications=int(snap["clarifications"]), user_state=str(snap["user_state"]))
+            held = snap.get("held")
+            pending = snap.get("pending")
+            waiting = _unwaiting(pending) if pending is not None else None
+            if held is not None and held not in FOLLOW_UP:
+                raise ValueError(f"held reaction {held!r}")
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise ValueError(f"not a saved game this version can resume ({type(exc).__name__}: {exc})") from None
         record = self.host.store.load(game.user_id)
@@ -141,6 +147,13 @@ class RobotBrain:
             self.game.phase, self.game.end_reason = "closing", "all pairs found"
             self._perform(Choice("close"), trigger="game_over")
             return
+        # What was waiting when the process died: the round's reaction (its wait starts again,
+        # the heart has not been watched meanwhile) and the situation queued behind a behaviour
+        # (a question above all), judged on the board as it is now.
+        if held is not None:
+            self._hold(held)
+        if waiting is not None:
+            self._submit(self._make_situation(*waiting))
         self._arm_idle()
 
     # -- game lifecycle ------------------------------------------------------------------------
@@ -223,10 +236,7 @@ class RobotBrain:
             self.arousal_model.outcome(self.host.clock.world_s(), outcome == "matched")
             self._update_user_state()
             trigger = f"round_{outcome}"
-            delay = reaction_delay_s(self.settings.outcome_settle_s, self._have_hr())
-            if self._held.hold(trigger, self.host.clock.world_s(), delay):
-                self._settle_timer = self.host.call_later(self.host.clock.wall_delay(delay), self._settled)
-            else:
+            if not self._hold(trigger):
                 self._situation(trigger, human_act="flip")
         elif ev.event == "card_flipped_up" and len(g.view.face_up) == 1:
             self._second_card = self.host.call_later(
@@ -361,6 +371,21 @@ class RobotBrain:
                 self.settings.user_state) != g.user_state:
             self._update_user_state()
 
+    def _hold(self, trigger: str) -> bool:
+        """Hold a round's reaction for the heart to respond (False: react at once); kept with the game."""
+        delay = reaction_delay_s(self.settings.outcome_settle_s, self._have_hr())
+        if not self._held.hold(trigger, self.host.clock.world_s(), delay):
+            return False
+        self._settle_timer = self.host.call_later(self.host.clock.wall_delay(delay), self._settled)
+        self._save_game()
+        return True
+
+    def _save_game(self) -> None:
+        """Commit the game as it is (what waits included), so a restart carries on from here."""
+        g = self.game
+        assert g is not None
+        self.host.commit(g.user_id, [], {}, self.snapshot())
+
     def _take_held(self) -> Situation | None:
         """The held round reaction as a situation, judged now (None if nothing is held)."""
         self._cancel(("_settle_timer",))
@@ -428,6 +453,7 @@ class RobotBrain:
                 self._overtake(s)
                 return
             g.queue(s)
+            self._save_game()
             return
         self._decide(s)
 
@@ -522,3 +548,20 @@ def _words_of(utt: Utterance, request: Request) -> list[str]:
         if Request.of(h).same_meaning(request):
             return h.words
     return [request.intent]
+
+
+def _waiting(s: Situation) -> dict[str, Any]:
+    """What of a waiting situation a restart needs (the rest is read from the game then)."""
+    r = s.request
+    return {"trigger": s.trigger, "human_act": s.human_act, "after_round": s.after_round,
+            "request": None if r is None else {"intent": r.intent, "slots": [list(kv) for kv in r.slots],
+                                               "confidence": r.confidence}}
+
+
+def _unwaiting(data: dict[str, Any]) -> tuple[str, Request | None, str, str | None]:
+    """:func:`_waiting`'s data back as ``_make_situation``'s arguments."""
+    r = data["request"]
+    request = None if r is None else Request(str(r["intent"]), tuple((str(k), str(v)) for k, v in r["slots"]),
+                                             float(r["confidence"]))
+    after = data["after_round"]
+    return str(data["trigger"]), request, str(data["human_act"]), None if after is None else str(after)
