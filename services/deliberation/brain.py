@@ -449,7 +449,7 @@ class RobotBrain:
         g = self.game
         assert g is not None
         if g.busy is not None:
-            if g.phase == "playing" and (self._carried_out(s.trigger) or self._carried_out(s.after_round)):
+            if g.phase == "playing" and self._carried_out(s.trigger, s.after_round):
                 self._overtake(s)
                 return
             g.queue(s)
@@ -457,16 +457,17 @@ class RobotBrain:
             return
         self._decide(s)
 
-    def _carried_out(self, trigger: str | None) -> bool:
-        """Whether the behaviour being performed is an instruction that ``trigger`` carries out
-        (counted: the caller cuts it short)."""
+    def _carried_out(self, *triggers: str | None) -> bool:
+        """Whether the behaviour being performed is an instruction that one of ``triggers``
+        carries out (counted: the caller cuts it short)."""
         g = self.game
-        done = (g is not None and g.busy is not None and trigger is not None
-                and trigger in CARRIED_OUT_BY.get(g.busy_behaviour or "", ()))
+        if g is None or g.busy is None:
+            return False
+        done = CARRIED_OUT_BY.get(g.busy_behaviour or "", frozenset()).intersection(triggers)
         if done:
             self.host.counters["instructions_overtaken"] += 1
-            log.info("%s: %s overtaken by %s; cut short", self.robot, g.busy_behaviour, trigger)  # type: ignore[union-attr]
-        return done
+            log.info("%s: %s overtaken by %s; cut short", self.robot, g.busy_behaviour, min(done))
+        return bool(done)
 
     def _overtake(self, s: Situation) -> None:
         """The person has done what the running instruction asks: cut it short, answer ``s`` now."""

@@ -268,8 +268,6 @@ def check_user_id(user_id: Any) -> str:
     return _check_text(user_id, "user id", MAX_USER_ID_CHARS)
 
 
-_check_user_id = check_user_id
-
 
 def _check_int(value: Any, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
@@ -661,7 +659,7 @@ class UserStore:
             TypeError: An argument has the wrong type.
             StoreError: The file could not be written (locked, damaged, read-only, not open).
         """
-        _check_user_id(user_id)
+        check_user_id(user_id)
         rows = [_entry_row(entry, i) for i, entry in enumerate(entries)]
         increments = [
             (_check_text(name, "counter name", MAX_NAME_CHARS), _check_int(value, f"counter {name!r}"))
@@ -727,7 +725,7 @@ class UserStore:
         Returns:
             Whether the person existed.
         """
-        _check_user_id(user_id)
+        check_user_id(user_id)
         keep = sorted({_check_text(name, "counter name", MAX_NAME_CHARS) for name in keep_counters})
         with self._writing(f"reset user {user_id!r}") as conn:
             uid = self._uid(conn, user_id)
@@ -748,7 +746,7 @@ class UserStore:
         Returns:
             Whether the person existed.
         """
-        _check_user_id(user_id)
+        check_user_id(user_id)
         with self._writing(f"delete user {user_id!r}") as conn:
             # ON DELETE CASCADE removes entries, counters and active_games rows.
             return conn.execute("DELETE FROM users WHERE user_id = ?", (user_id,)).rowcount > 0
@@ -763,7 +761,7 @@ class UserStore:
 
     def load(self, user_id: str) -> UserRecord | None:
         """Returns everything stored about a person, or ``None`` if unknown."""
-        _check_user_id(user_id)
+        check_user_id(user_id)
         with self._reading(f"load user {user_id!r}") as conn:
             # One read transaction, so the three queries see the same commit.
             conn.execute("BEGIN")
@@ -919,7 +917,7 @@ class UserStore:
         """
         with self._writing(f"bulk insert {len(records)} users") as conn:
             for record in records:
-                _check_user_id(record.user_id)
+                check_user_id(record.user_id)
             conn.executemany(
                 "INSERT INTO users (user_id, seq, created_ns, updated_ns, graph_hash) VALUES (?, ?, ?, ?, ?)",
                 [(r.user_id, r.seq, r.created_ns, r.updated_ns, r.graph_hash) for r in records],

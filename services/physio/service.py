@@ -37,6 +37,10 @@ _NS_PER_S = 1_000_000_000
 _ROUTINE = frozenset({Reason.ARTEFACT, Reason.NO_CONTACT, Reason.NO_VALUE})
 
 
+_FUTURE_NS = round(MAX_GAP_S * 1e9)
+"""A bus-fed reading stamped further than this ahead of this host's clock is refused (``future``)."""
+
+
 class PhysioService(Service):
     """Runs the heart-rate pipeline on readings from the configured source and publishes it."""
 
@@ -111,15 +115,15 @@ class PhysioService(Service):
     def feed(self, t_ns: int, bpm: object, contact: bool | None) -> None:
         """One reading from the source, at pipeline time ``t_ns`` (loop thread)."""
         self.counters["readings"] += 1
-        if not self.source.drives_clock and t_ns > self.clock.world_ns() + round(MAX_GAP_S * 1e9):
+        ahead_ns = 0 if self.source.drives_clock else t_ns - self.clock.world_ns()
+        if ahead_ns > _FUTURE_NS:
             # Taken, it would move the pipeline's clock there, and every reading after it would
             # be out of order until the clock caught up: the sensor lost for the length of the
             # error. A clock that is off by less (another host's) still works, just offset.
             self.counters["reading_rejected"] += 1
             self.counters["reading_rejected.future"] += 1
             self._log_limited("reading.future", logging.WARNING, "physio: rejected reading %r stamped %.0f s "
-                              "ahead of this clock (t=%.2f s): future", bpm,
-                              (t_ns - self.clock.world_ns()) / 1e9, t_ns / 1e9)
+                              "ahead of this clock (t=%.2f s): future", bpm, ahead_ns / 1e9, t_ns / 1e9)
             return
         entries = self.core.feed(t_ns, bpm, contact)
         reason = self.core.pipeline.last_rejection

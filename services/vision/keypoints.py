@@ -110,17 +110,13 @@ def _read_arrays(p: Path) -> dict[str, np.ndarray]:
         raise DBError(f"{p} is not a readable keypoint database: {exc}") from None
 
 
-_JSON_KINDS = {list: "list", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
-
-
 def _read_header(p: Path, raw: np.ndarray) -> dict[str, Any]:
     try:
         header = json.loads(raw.tobytes().decode())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise DBError(f"{p}: the database header is corrupt: {exc}") from None
     if not isinstance(header, dict):
-        kind = _JSON_KINDS.get(type(header), type(header).__name__)
-        raise DBError(f"{p}: the database header is a JSON {kind}, not an object (corrupt file?)")
+        raise DBError(f"{p}: the database header is a JSON {type(header).__name__}, not an object (corrupt file?)")
     if header.get("format") != DB_FORMAT:
         raise DBError(f"{p} is not a Brian keypoint database (format {header.get('format')!r})")
     if header.get("version") != DB_VERSION:

@@ -172,9 +172,12 @@ class PhysicalDriver(ABC):
             points, _ = self.clip([TrajectoryPoint(0.1, {"jaw": self.joints["jaw"].rest})])
             self.send_trajectory(points)
         motion, now = self._motion, self.now()
-        if motion is None or motion.over_by((now - motion.start_s) * self.time_scale):
+        if motion is None:
             return
-        self.pose = self._pose_now()
+        t = (now - motion.start_s) * self.time_scale
+        if motion.over_by(t):
+            return
+        self.pose = motion.pose_at(t, self.pose)
         away = {j: abs(self.pose[j] - self.joints[j].rest) for j in self.body}
         back = {j: self.joints[j].rest for j, d in away.items() if d > 1e-6}
         if not back:
