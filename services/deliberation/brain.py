@@ -141,7 +141,7 @@ class RobotBrain:
         self.game = game
         self.last_primitive = snap.get("last_primitive")
         self.arousal_model.start_game(self.host.clock.world_s())
-        self.host.policy_begin(self.robot, self.game.user_id, record)
+        self.host.policy_begin(self.robot, self.game.user_id, record, last_primitive=self.last_primitive)
         log.info("%s: resumed game %s with %s after a restart", self.robot, self.game.game_id, self.game.user_id)
         if view.is_over:  # killed during the closing line: finish the game rather than wait forever
             self.game.phase, self.game.end_reason = "closing", "all pairs found"
@@ -185,6 +185,7 @@ class RobotBrain:
         except Exception as exc:
             # Not begun after all (the store failed): the robot stays free for the next start.
             self.game = None
+            self.host.policy_abandon(self.robot)
             self.host.publish(topics.DELIB_GAME, GameEvent(event="ended", game_id=game_id, user_id=user,
                                                            reason=f"could not begin: {type(exc).__name__}"))
             raise
@@ -194,11 +195,16 @@ class RobotBrain:
         g = self.game
         if g is None:
             return
+        updates = self.host.policy_end(self.robot, completed)
+        try:
+            # The last values, the counters and the end of the stored game: one transaction, so
+            # a crash cannot bring back a game that ended (nor count it twice).
+            self.host.commit(g.user_id, updates, {"games": 1, "games_completed": int(completed)}, None, end=True)
+        except Exception:
+            self.host.policy_rollback(self.robot)  # the game goes on as stored; ending can be asked again
+            raise
         self._cancel(("_idle_timer", "_second_card", "_watchdog", "_settle_timer"))
         self._held.drop()
-        updates = self.host.policy_end(self.robot, completed)
-        self.host.commit(g.user_id, updates, {"games": 1, "games_completed": int(completed)}, None)
-        self.host.store.clear_game(self.robot)
         self.host.publish(topics.DELIB_GAME, GameEvent(event="ended", game_id=g.game_id, user_id=g.user_id,
                                                        reason=reason, stats=g.stats(self.host.clock.world_s())))
         log.info("%s: game %s ended: %s", self.robot, g.game_id, reason)
@@ -500,7 +506,12 @@ class RobotBrain:
         choice = self.host.rule.choose(s) if untaught else self.host.policy.choose(s)
         if choice is None:
             return False
-        self._perform(choice, trigger=s.trigger, request=s.request, situation=s, urgent=urgent)
+        try:
+            self._perform(choice, trigger=s.trigger, request=s.request, situation=s, urgent=urgent)
+        except Exception:
+            if not untaught:
+                self.host.policy_rollback(self.robot)  # not acted on, not stored: not learned either
+            raise
         return True
 
     def _perform(self, choice: Choice, trigger: str, request: Request | None = None, words: str = "",
@@ -508,6 +519,7 @@ class RobotBrain:
         g = self.game
         assert g is not None
         repeated = trigger == "idle" and (situation.idle_repeats if situation else 0) > 0
+        undo = (g.interactions, self.last_primitive, self._closing_said, g.emotion.state, g.emotion.transitions)
         emotion = g.emotion.next(g.user_state, choice.behaviour, after_match=trigger == "round_matched",
                                  repeated_after_wait=repeated or choice.behaviour == "instruct.reengage")
         composed = compose(choice.behaviour, g.view, self.host.rng, request, words, choice.variant)
@@ -516,9 +528,14 @@ class RobotBrain:
             self._closing_said = True
         if choice.primitive is not None:
             self.last_primitive = choice.primitive
+        # Commit what was learned (and the game) before acting on it: nothing acted on is lost,
+        # and nothing the store refused is acted on or kept.
+        try:
+            seq = self.host.commit(g.user_id, list(choice.updates), {"interactions": 1}, self.snapshot())
+        except Exception:
+            g.interactions, self.last_primitive, self._closing_said, g.emotion.state, g.emotion.transitions = undo
+            raise
         self.arousal_model.robot_act(self.host.clock.world_s(), choice.behaviour)
-        # Commit what was learned (and the game) before acting on it: nothing acted on is lost.
-        seq = self.host.commit(g.user_id, list(choice.updates), {"interactions": 1}, self.snapshot())
         command_id = f"{g.game_id}-{g.interactions}"
         g.busy, g.busy_behaviour, g.busy_trigger = command_id, choice.behaviour, trigger
         policy = "fixed" if trigger in FIXED_TRIGGERS else (

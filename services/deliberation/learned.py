@@ -21,7 +21,7 @@ import hashlib
 import json
 import logging
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -230,14 +230,21 @@ def ensure_stage1(settings: LearnedPolicySettings, data_dir: Path, seed: int) ->
     return agent, path
 
 
+_ABSENT = object()
+
+
 class RecordingDict(dict):
-    """A dict that remembers which keys were written since :meth:`take`."""
+    """A dict that remembers which keys were written since :meth:`take`, and what they held
+    before the last :meth:`settle`, so that a change the store refused can be undone."""
 
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
         self.dirty: set[Any] = set()
+        self.prior: dict[Any, Any] = {}
 
     def __setitem__(self, key: Any, value: Any) -> None:
+        if key not in self.prior:
+            self.prior[key] = dict.get(self, key, _ABSENT)
         super().__setitem__(key, value)
         self.dirty.add(key)
 
@@ -245,6 +252,20 @@ class RecordingDict(dict):
         """The keys written since the last call."""
         out, self.dirty = self.dirty, set()
         return out
+
+    def settle(self) -> None:
+        """What is held now is kept (it is stored): forget the earlier values."""
+        self.prior.clear()
+
+    def rollback(self) -> None:
+        """Put back every value written since :meth:`settle` (the store did not take them)."""
+        for key, value in self.prior.items():
+            if value is _ABSENT:
+                dict.pop(self, key, None)
+            else:
+                dict.__setitem__(self, key, value)
+        self.prior.clear()
+        self.dirty.clear()
 
 
 RELIEF_TABLE = "r"
@@ -380,7 +401,28 @@ class _Person:
     last_primitive: str | None = None
     was_stressed: bool = False
     start_rise: float | None = None
-    recorders: dict[str, RecordingDict] = field(default_factory=dict)
+    learn: bool = True  # False: their stored values are another graph's, so nothing is learned
+    undo: tuple | None = None  # the above as the change being committed found them
+
+    def tables(self) -> tuple[RecordingDict, ...]:
+        t = self.agent.tables
+        return tuple(x for x in (t.v, t.c, t.c_inside, self.agent.relief, self.agent.relief_n)
+                     if isinstance(x, RecordingDict))
+
+    def begin_change(self) -> None:
+        """What is held now is stored; keep it to go back to if the coming change is not."""
+        for table in self.tables():
+            table.settle()
+        self.undo = (self.controller.copy() if self.controller is not None else None, self.last_obs,
+                     self.last_primitive, self.was_stressed, self.start_rise)
+
+    def rollback(self) -> None:
+        """Back to what :meth:`begin_change` found: the change was never stored nor acted on."""
+        for table in self.tables():
+            table.rollback()
+        if self.undo is not None:
+            self.controller, self.last_obs, self.last_primitive, self.was_stressed, self.start_rise = self.undo
+            self.undo = None
 
 
 class MaxQPolicy:
@@ -401,6 +443,7 @@ class MaxQPolicy:
         self.stage1: MaxQAgent | None = None
         self.stage1_path: Path | None = None
         self._active: dict[str, _Person] = {}
+        self._ending: dict[str, _Person] = {}  # a game's end not yet stored (rollback() takes it back)
         self._cache: OrderedDict[str, PersonAgent] = OrderedDict()
         self._versions: dict[str | None, int] = {}
         self._explained: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
@@ -465,22 +508,57 @@ class MaxQPolicy:
         """
         for person in self._active.values():
             if person.user_id == user_id:
-                return person.agent
+                return person.agent if person.learn else None
         agent = self._cache.get(user_id)
         if agent is not None:
             self._cache.move_to_end(user_id)
         return agent
 
     # -- games -------------------------------------------------------------------------------
-    def begin_game(self, robot: str, user_id: str, entries: list | None) -> None:
-        """A game starts on ``robot`` with ``user_id`` (``entries``: their stored values)."""
-        agent = self.person_agent(user_id, entries if user_id not in self._cache else None)
-        self._active[robot] = _Person(user_id, agent)
+    def begin_game(self, robot: str, user_id: str, entries: list | None, *, last_primitive: str | None = None,
+                   learn: bool = True) -> None:
+        """A game starts (or resumes) on ``robot`` with ``user_id``.
+
+        Args:
+            robot: The robot.
+            user_id: The person.
+            entries: Their stored values (None: none).
+            last_primitive: The robot's last line in a resumed game (what the next choice sees).
+            learn: False to play stage 1's values and learn nothing (the person's stored values
+                belong to another task graph: they are neither used nor overwritten).
+        """
+        self._ending.pop(robot, None)
+        if learn:
+            agent = self.person_agent(user_id, entries if user_id not in self._cache else None)
+        else:
+            self.forget(user_id)
+            agent = self.person_agent(None)
+        self._active[robot] = _Person(user_id, agent, last_primitive=last_primitive
+                                      if last_primitive in self.graph.primitives else None, learn=learn)
+
+    def abandon(self, robot: str) -> None:
+        """The game on ``robot`` never began after all (its start could not be stored)."""
+        self._active.pop(robot, None)
+        self._ending.pop(robot, None)
+
+    def rollback(self, robot: str) -> None:
+        """The store refused what the last :meth:`choose` or :meth:`end_game` on ``robot``
+        changed: put the person back as the store has them (and a refused end back in play)."""
+        person = self._ending.pop(robot, None) or self._active.get(robot)
+        if person is None:
+            return
+        self._bump(person.user_id)
+        person.rollback()
+        self._active[robot] = person
 
     def end_game(self, robot: str, completed: bool) -> list[Update]:
         """The game on ``robot`` ended; returns the last updates to store."""
         person = self._active.pop(robot, None)
-        if person is None or person.controller is None or person.controller.done:
+        if person is None:
+            return []
+        person.begin_change()
+        self._ending[robot] = person
+        if person.controller is None or person.controller.done:
             return []
         if person.controller.awaiting_outcome:
             self._bump(person.user_id)  # before the tables change: no cached answer outlives them
@@ -493,9 +571,10 @@ class MaxQPolicy:
         person = self._active.get(s.robot)
         if person is None:
             return None
+        person.begin_change()
         obs = self.observation(s, person.last_primitive)
         stressed = s.user_state == "stressed"
-        learn = self.settings.online
+        learn = self.settings.online and person.learn
         self._bump(person.user_id)  # before the tables change: no cached answer outlives them
         reward = None
         if person.controller is None or person.controller.done:

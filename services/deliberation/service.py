@@ -72,6 +72,7 @@ class DeliberationService(Service):
         self.store = UserStore(path)
         self.brains = {r: RobotBrain(self, r) for r in self.robots()}
         self._stage1_agent: Any = None
+        self.graph_notes: dict[str, str] = {}
 
     def robots(self) -> list[str]:
         """The robots served (config ``deliberation.robots``, else the common robot)."""
@@ -83,7 +84,7 @@ class DeliberationService(Service):
 
     def status_notes(self) -> list[str]:
         """Missing inputs, user-state source, games, per robot."""
-        return [n for b in self.brains.values() for n in b.notes()]
+        return [n for b in self.brains.values() for n in b.notes()] + list(self.graph_notes.values())
 
     def on_start(self) -> None:
         """Open the store and resume any game a previous run left unfinished."""
@@ -110,19 +111,52 @@ class DeliberationService(Service):
             log.warning("%s: %s is gone; the game goes on without it", self.current_robot, service)
 
     # -- what brains use -----------------------------------------------------------------------
-    def commit(self, user_id: str, updates: list[Update], counters: dict[str, int], game: dict | None) -> int:
-        """Store a person's updates (and the robot's game) durably; returns their sequence number."""
+    def commit(self, user_id: str, updates: list[Update], counters: dict[str, int], game: dict | None,
+               *, end: bool = False) -> int:
+        """Store a person's updates (and the robot's game, or with ``end`` its end) durably, in one
+        transaction; returns their sequence number."""
         entries = [Entry(u.table, u.node, u.key, u.child, u.value) for u in updates]
-        graph_hash = getattr(self.policy, "graph_hash", None)
-        seq = self.store.commit_update(user_id, entries, counters, graph_hash=graph_hash,
-                                       game=(self.current_robot, game) if game is not None else None)
+        # The graph the values belong to, recorded with values only: a commit of counters alone
+        # must not relabel values another graph learned.
+        graph_hash = getattr(self.policy, "graph_hash", None) if entries else None
+        where = (self.current_robot, None) if end else (self.current_robot, game) if game is not None else None
+        seq = self.store.commit_update(user_id, entries, counters, graph_hash=graph_hash, game=where)
         self.counters["updates_committed"] += 1
         return seq
 
-    def policy_begin(self, robot: str, user_id: str, record: Any) -> None:
-        """Hand the person's stored values to the policy for a new (or resumed) game."""
+    def usable(self, record: Any) -> bool:
+        """Whether a stored person's values belong to the policy's task graph (None: not known)."""
+        mine = getattr(self.policy, "graph_hash", None)
+        return record is not None and record.graph_hash in (None, mine)
+
+    def policy_begin(self, robot: str, user_id: str, record: Any, last_primitive: str | None = None) -> None:
+        """Hand the person's stored values to the policy for a new (or resumed) game.
+
+        Values another task graph learned (a stage-1 upgrade since) are neither used nor
+        overwritten: the person plays with stage 1's values and learns nothing until they are
+        exported and reset.
+        """
+        self.graph_notes.pop(robot, None)
+        if not isinstance(self.policy, MaxQPolicy):
+            return
+        learn = record is None or self.usable(record)
+        if not learn:
+            self.graph_notes[robot] = (
+                f"{robot}: {user_id}'s learned values belong to task graph {record.graph_hash}, not "
+                f"{self.policy.graph_hash}: playing stage 1 and learning nothing for them (export, then reset them)")
+            log.error("%s", self.graph_notes[robot])
+        self.policy.begin_game(robot, user_id, record.entries if record is not None and learn else None,
+                               last_primitive=last_primitive, learn=learn)
+
+    def policy_abandon(self, robot: str) -> None:
+        """The game on ``robot`` never began (its start could not be stored)."""
         if isinstance(self.policy, MaxQPolicy):
-            self.policy.begin_game(robot, user_id, record.entries if record is not None else None)
+            self.policy.abandon(robot)
+
+    def policy_rollback(self, robot: str) -> None:
+        """The store refused the policy's last change on ``robot``: undo it in memory too."""
+        if isinstance(self.policy, MaxQPolicy):
+            self.policy.rollback(robot)
 
     def policy_end(self, robot: str, completed: bool) -> list[Update]:
         """The policy's last updates of a game."""
@@ -166,7 +200,14 @@ class DeliberationService(Service):
     @serve(topics.DELIB_GAME_Q)
     def game_request(self, req: GameRequest, env: Envelope | None) -> GameReply:
         """Start, stop or inspect this robot's game."""
-        return self._brain().request(req.op, _storable(req.user_id))
+        user_id = _storable(req.user_id)
+        if req.op == "start":
+            user = user_id or "guest"
+            elsewhere = [r for r, b in self.brains.items()
+                         if r != self.current_robot and b.game is not None and b.game.user_id == user]
+            if elsewhere:  # one person, one game: two would learn into one set of values at once
+                raise ServeError("busy", f"{user} is playing on {', '.join(elsewhere)}")
+        return self._brain().request(req.op, user_id)
 
     @serve(topics.DELIB_POLICY_Q, inline=True)
     def policy_request(self, req: PolicyRequest, env: Envelope | None) -> PolicyReply:
@@ -182,7 +223,7 @@ class DeliberationService(Service):
             personal = agent is not None
             if agent is None and req.user_id:
                 record = self.store.load(_storable(req.user_id))
-                personal = record is not None
+                personal = self.usable(record)
                 if personal:
                     agent = self.policy.person_agent(req.user_id, record.entries)
             if agent is None:

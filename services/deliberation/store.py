@@ -500,7 +500,9 @@ class UserStore:
             tables = [r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
         except sqlite3.DatabaseError as exc:
             raise self._failure("open", exc) from exc
-        if app_id not in (0, APPLICATION_ID) or (version == 0 and tables):
+        # A new file is empty with neither mark; every Brian store of version 1 or more has our
+        # application id (the first migration step sets it in the same transaction).
+        if (app_id != APPLICATION_ID and (app_id != 0 or version > 0)) or (version == 0 and tables):
             raise StoreError(
                 f"{self.path}: an SQLite file but not a Brian user store "
                 f"(application_id {app_id:#x}, user_version {version}, tables {tables[:5]})"
@@ -813,7 +815,8 @@ class UserStore:
         Keys: ``format``, ``schema_version``, ``user_id``, ``seq``, ``created_ns``,
         ``updated_ns``, ``graph_hash``, ``counters``, ``entries`` (a list of dicts with
         ``table``, ``node``, ``key``, ``child``, ``value``) and ``active_games``
-        (robot -> game state, the games this person is playing).
+        (robot -> game state, the games this person is playing; a game that cannot be read
+        is ``{"unreadable": why}``).
 
         Raises:
             KeyError: If the person is unknown.
@@ -824,7 +827,7 @@ class UserStore:
                 raise KeyError(f"no user {user_id!r} in {self.path}")
             with self._reading(f"export user {user_id!r}") as conn:
                 games = {
-                    robot: json.loads(state)
+                    robot: self._exported_game(robot, state)
                     for robot, state in conn.execute(
                         """SELECT g.robot, g.state FROM active_games g JOIN users u ON u.uid = g.uid
                            WHERE u.user_id = ? ORDER BY g.robot""",
@@ -868,6 +871,13 @@ class UserStore:
         with self._reading("read the active games") as conn:
             rows = conn.execute("SELECT robot, state FROM active_games ORDER BY robot").fetchall()
         return {robot: self._game_state(robot, state) for robot, state in rows}
+
+    def _exported_game(self, robot: str, text: Any) -> dict[str, Any]:
+        """A stored game for an export; one that cannot be read is marked, not fatal to the export."""
+        try:
+            return self._game_state(robot, text)
+        except StoreError as exc:
+            return {"unreadable": str(exc)}
 
     def _game_state(self, robot: str, text: Any) -> dict[str, Any]:
         """A stored game as written by :meth:`commit_update`; StoreError naming the file and robot if not."""

@@ -41,13 +41,10 @@ class SteppedClock:
 
 
 class Store:
-    """Nobody is stored; clearing a game does nothing."""
+    """Nobody is stored."""
 
     def load(self, user: str) -> None:
         return None
-
-    def clear_game(self, robot: str) -> None:
-        pass
 
 
 class Host:
@@ -82,14 +79,20 @@ class Host:
     def publish(self, topic: str, msg: Any) -> None:
         self.published.append((topic, msg))
 
-    def commit(self, *args: Any) -> int:
+    def commit(self, *args: Any, end: bool = False) -> int:
         return 0
 
-    def policy_begin(self, *args: Any) -> None:
+    def policy_begin(self, *args: Any, **kwargs: Any) -> None:
         pass
 
     def policy_end(self, *args: Any) -> list:
         return []
+
+    def policy_abandon(self, robot: str) -> None:
+        pass
+
+    def policy_rollback(self, robot: str) -> None:
+        pass
 
     # -- test helpers --
     def settle_timers(self) -> list[Timer]:

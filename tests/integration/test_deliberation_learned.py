@@ -80,9 +80,12 @@ def test_sigkill_of_deliberation_at_random_moments_loses_no_acknowledged_update_
     system.wait_for(ended, 150, "the game to end")
     stats = users(system, "export", "frank").export["counters"]
     assert stats.get("games_completed") == 1, stats
-    acknowledged = max(d.update_seq for d in system.messages(topics.DELIB_DECISION) if d.update_seq is not None)
+    # Each decision acknowledges the commit it follows. A commit lost in a kill would hand its
+    # sequence number out again after the restart, so across every restart they only grow.
+    acknowledged = [d.update_seq for d in system.messages(topics.DELIB_DECISION) if d.update_seq is not None]
+    assert all(a < b for a, b in zip(acknowledged, acknowledged[1:])), acknowledged
     export = users(system, "export", "frank").export
-    assert export["seq"] >= acknowledged
+    assert export["seq"] >= acknowledged[-1]
     assert "resumed game" in system.logs("deliberation")
 
 

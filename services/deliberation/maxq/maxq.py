@@ -42,6 +42,7 @@ until it ends; recursively-optimal execution); ``mode="hierarchical_greedy"`` re
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 import operator
@@ -934,6 +935,14 @@ class MaxQController:
         self._tracker.terminated = self._done
         if not self._done and mode is ExecutionMode.RECURSIVE:
             self._push(root)
+
+    def copy(self) -> MaxQController:
+        """An independent copy of this episode's execution (call stack, pending action, return
+        so far) over the same agent: one to go back to if a step has to be undone."""
+        twin = copy.copy(self)
+        twin._stack = [_Frame(f.task, f.child, list(f.trace)) for f in self._stack]
+        twin._tracker = copy.copy(self._tracker)
+        return twin
 
     @property
     def done(self) -> bool:

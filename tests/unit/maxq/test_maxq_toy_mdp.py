@@ -166,3 +166,16 @@ def test_the_step_driven_controller_exposes_the_call_stack() -> None:
     assert action == 1 and not controller.done
     with pytest.raises(ValueError, match="hierarchical-greedy execution is for evaluation only"):
         agent.start((0, 0, 1), mode="hierarchical_greedy", learn=True)
+
+
+def test_a_copy_of_the_controller_goes_on_as_the_original_would_and_leaves_it_alone() -> None:
+    agent = maxq()
+    controller = agent.start((0, 0, 1), learn=False, explore=False)
+    controller.act()
+    twin = controller.copy()
+    controller.observe(-1.0, (1, 0, 1), False, False)  # the original moves on...
+    controller.act()
+    assert twin.awaiting_outcome and twin.state == (0, 0, 1)  # ...the copy is where it was
+    assert twin.call_stack == ("Root", "Fetch", "GoToItem", "Right")
+    twin.observe(-1.0, (1, 0, 1), False, False)  # and from there does what the original did
+    assert twin.act() is not None and twin.call_stack == controller.call_stack

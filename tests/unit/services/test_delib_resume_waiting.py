@@ -13,7 +13,7 @@ from tests.unit.services.test_delib_outcome_settle import TIME_SCALE, Game
 def saved_games(game: Game) -> list[dict]:
     """Every game snapshot the brain committed, in order."""
     saved: list[dict] = []
-    game.host.commit = lambda user, updates, counters, snap: saved.append(snap) or 0  # type: ignore[method-assign]
+    game.host.commit = lambda user, updates, counters, snap, end=False: saved.append(snap) or 0  # type: ignore[method-assign]
     return saved
 
 

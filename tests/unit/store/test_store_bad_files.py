@@ -47,6 +47,24 @@ def test_another_applications_sqlite_file_is_refused_and_left_alone(tmp_path: Pa
     assert path.read_bytes() == before
 
 
+@pytest.mark.parametrize("tables", [True, False])
+def test_a_file_with_a_schema_version_but_not_our_application_id_is_refused_and_left_alone(
+        tmp_path: Path, tables: bool) -> None:
+    # Every Brian store of version 1 or more carries our application id (the first migration
+    # step sets it), so a versioned file without it is another program's.
+    path = tmp_path / "users.db"
+    conn = sqlite3.connect(path)
+    if tables:
+        conn.execute("CREATE TABLE notes (text TEXT)")
+    conn.execute("PRAGMA user_version = 3")
+    conn.commit()
+    conn.close()
+    before = path.read_bytes()
+    refused(path, "not a Brian user store")
+    assert path.read_bytes() == before
+    assert not path.with_name(path.name + "-wal").exists()  # not switched to WAL either
+
+
 def test_a_file_from_a_newer_schema_is_refused(tmp_path: Path) -> None:
     path = filled(tmp_path / "users.db", users=2)
     conn = sqlite3.connect(path)
@@ -118,3 +136,15 @@ def test_a_path_that_cannot_be_a_file_gives_store_error(tmp_path: Path) -> None:
     refused(tmp_path / "users.db")
     (tmp_path / "plain").write_text("")
     refused(tmp_path / "plain" / "users.db", "cannot open")  # its "directory" is a file
+
+
+def test_a_person_whose_stored_game_is_unreadable_can_still_be_exported(tmp_path: Path) -> None:
+    path = filled(tmp_path / "users.db", users=2)
+    conn = sqlite3.connect(path)
+    conn.execute("UPDATE active_games SET state = '{\"i\": ' WHERE robot = 'r0'")  # torn by hand
+    conn.commit()
+    conn.close()
+    with UserStore(path) as store:
+        doc = store.export("u0")
+    assert len(doc["entries"]) == 60  # the learned values are what matters, and they are all there
+    assert "not JSON" in doc["active_games"]["r0"]["unreadable"]
