@@ -13,7 +13,8 @@ and, if rejected, counted under its reason (:attr:`HeartRatePipeline.counters`):
 3. ``no_value`` (None), ``not_numeric`` (str, bool, ...), ``not_finite`` (NaN, inf),
    ``negative``, ``out_of_range`` (outside ``[min_bpm, max_bpm]``, so 0 lands here).
 4. ``artefact``: it differs from the last accepted reading by more than
-   ``max_jump_bpm_per_s * dt``. The check is skipped when there is no accepted reading or the
+   ``max_jump_bpm_per_s * dt`` (dt at least ``jump_min_dt_s``, 0.5 s: readings that arrive
+   together after a host stall were taken at the sensor's pace). The check is skipped when there is no accepted reading or the
    last one is stale, so the first reading after a gap is always accepted. A real change of
    level is accepted anyway once ``jump_confirm_readings`` (default 3) consecutive rejected
    readings agree with each other (each within the jump limit of the one before it); the
@@ -445,7 +446,7 @@ class HeartRatePipeline:
     def _within_jump(self, ref: tuple[int, float], t_ns: int, value: float) -> bool:
         limit = self._config.max_jump_bpm_per_s or 0.0
         ref_ns, ref_bpm = ref
-        return abs(value - ref_bpm) <= limit * (t_ns - ref_ns) / _NS_PER_S
+        return abs(value - ref_bpm) <= limit * max((t_ns - ref_ns) / _NS_PER_S, self._config.jump_min_dt_s)
 
     def _accept(self, t_ns: int, value: float) -> None:
         self._accepted_ns = t_ns

@@ -34,6 +34,12 @@ class PipelineConfig(BaseModel):
         max_jump_bpm_per_s: Artefact rejection: a reading that differs from the last accepted
             one by more than ``max_jump_bpm_per_s * dt`` (dt in seconds) is rejected as an
             artefact. None turns the filter off (the paper's literal behaviour).
+        jump_min_dt_s: The shortest time the jump limit is scaled by: readings closer together
+            than this are judged as if this far apart. Readings that pile up in a host stall
+            (serial lines in one read, a burst of BLE notifications) arrive stamped a nanosecond
+            apart, but were taken at the sensor's pace, which the host cannot see; without a
+            floor any change at all between them was an artefact. 0.5 s: no heart-rate sensor
+            we support reports faster, so readings at their own pace are judged as before.
         jump_confirm_readings: A level change is accepted anyway once this many consecutive
             artefact-rejected readings agree with each other (each within the jump limit of
             the one before it). The last of them is accepted. Must be at least 2, otherwise
@@ -72,6 +78,7 @@ class PipelineConfig(BaseModel):
     min_bpm: float = Field(default=30.0, ge=0.0)
     max_bpm: float = Field(default=220.0, gt=0.0, le=300.0)
     max_jump_bpm_per_s: float | None = Field(default=25.0, gt=0.0)
+    jump_min_dt_s: float = Field(default=0.5, gt=0.0, le=60.0)
     jump_confirm_readings: int = Field(default=3, ge=2)
     stale_after_s: float = Field(default=2.0, gt=0.0, le=MAX_GAP_S)
     baseline_samples: int = Field(default=10, ge=1)

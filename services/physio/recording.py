@@ -272,10 +272,22 @@ def _read_csv(text: TextIO, rec: Recording) -> None:
 def _drop_far_times(rec: Recording) -> None:
     """Turn each row whose time is more than ``MAX_GAP_S`` from both neighbouring rows, on the
     same side, into a ``replay.bad_time`` error: the rows around it agree with each other, so it
-    is a typo or a clock glitch, not a pause (which the rows after it would share)."""
+    is a typo or a clock glitch, not a pause (which the rows after it would share). A first row
+    more than ``MAX_GAP_S`` after the second, or a last row as far before the one before it, is
+    one too."""
     items, far_ns = rec.items, round(MAX_GAP_S * 1e9)
     kept: list[Item] = []
     for k, item in enumerate(items):
+        # The first and last rows have one neighbour: a pause cannot be told from a typo there,
+        # but a time far *out of order* with it can (a first row stamped far ahead would make
+        # every later row out of order, and the whole recording would be lost).
+        if k == 0 and len(items) > 1 and item.t_ns - items[1].t_ns > far_ns or \
+                k == len(items) - 1 and k > 0 and items[k - 1].t_ns - item.t_ns > far_ns:
+            other = items[1] if k == 0 else items[k - 1]
+            rec.errors.append(RowError(item.line, "replay.bad_time", (
+                f"time {_seconds(item.t_ns)} s is {_gap(item.t_ns - other.t_ns)} line {other.line}, out of order "
+                f"by over {MAX_GAP_S:g} s; row not played")))
+            continue
         if 0 < k < len(items) - 1:
             prev, nxt = items[k - 1], items[k + 1]
             since, until = item.t_ns - prev.t_ns, item.t_ns - nxt.t_ns

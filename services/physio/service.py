@@ -100,6 +100,12 @@ class PhysioService(Service):
             period = 1.0 / self.pipeline_config.output_rate_hz
             self.every(self.clock.wall_delay(period), lambda: self.tick(self._live_now()))
         self.source.start()
+        if self.source.follows_bus_games() and not self.source.drives_clock:
+            # A game may be under way (this process restarted during it), and its start is not
+            # announced again: take a baseline now rather than read "unknown" until the next
+            # game. A game's start takes a new one, as the paper does.
+            log.info("physio: taking a baseline now; each game's start takes a new one")
+            self._publish(self.core.start_game(self._live_now()))
 
     def on_stop(self) -> None:
         """Release the source and close the recording."""

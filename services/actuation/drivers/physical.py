@@ -85,9 +85,6 @@ class _Motion:
                 prev_t, prev_v = p.t, p.joints[j]
         return pose
 
-    def over_by(self, t: float) -> bool:
-        return not self.points or t >= self.points[-1].t
-
 
 class PhysicalDriver(ABC):
     """Base of every physical robot's driver: plans, clips and records; subclasses only send."""
@@ -163,21 +160,17 @@ class PhysicalDriver(ABC):
             self.send_trajectory(points)
 
     def rest(self) -> None:
-        """Close the jaw, and bring the body back to rest if its gesture was cut short.
+        """Close the jaw, and bring the body back to rest wherever it is.
 
-        A gesture that ran to its end already rests (its keyframes end there); one cut short
-        returns from where it was, each joint at 90 % of its top speed.
+        A gesture that ran to its end at full speed already rests (its keyframes end there).
+        One cut short, one its joints were too slow to finish (clipped), and a body held by a
+        halt return from where they are, each joint at 90 % of its top speed.
         """
         if "jaw" in self.joints:
             points, _ = self.clip([TrajectoryPoint(0.1, {"jaw": self.joints["jaw"].rest})])
             self.send_trajectory(points)
-        motion, now = self._motion, self.now()
-        if motion is None:
-            return
-        t = (now - motion.start_s) * self.time_scale
-        if motion.over_by(t):
-            return
-        self.pose = motion.pose_at(t, self.pose)
+        now = self.now()
+        self.pose = self._pose_now()
         away = {j: abs(self.pose[j] - self.joints[j].rest) for j in self.body}
         back = {j: self.joints[j].rest for j, d in away.items() if d > 1e-6}
         if not back:

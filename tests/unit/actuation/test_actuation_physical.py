@@ -130,3 +130,38 @@ def test_after_a_halt_the_next_gesture_starts_from_where_the_robot_stopped(tmp_p
     sent = d.perform(act("nod", gesture_s=s.gestures["nod"]))
     assert sent.clipped == {}  # the nod does not move the arm...
     assert d.pose["right_shoulder"] == pytest.approx(40.0)  # ...which is still up, and known to be
+
+
+def test_a_gesture_its_joints_were_too_slow_to_finish_is_brought_back_to_rest(tmp_path) -> None:
+    from services.actuation.config import _default_joints
+
+    joints = _default_joints()
+    joints["right_shoulder"] = JointLimit(min=-30, max=150, max_speed=40)  # a slower robot's shoulder
+    d = driver(tmp_path, joints=joints)
+    clock = [100.0]
+    d.now = lambda: clock[0]
+    s = ActuationSettings()
+    sent = d.perform(act("wave", gesture_s=s.gestures["wave"]))
+    assert sent.clipped  # the shoulder could not follow: the wave ends away from rest
+    clock[0] += 30.0  # long over
+    d.rest()
+    back = d.sent_trajectories[-1]
+    assert back[-1].joints.get("right_shoulder") == joints["right_shoulder"].rest
+    clock[0] += 30.0
+    assert d._pose_now()["right_shoulder"] == joints["right_shoulder"].rest
+
+
+def test_after_a_halt_the_body_returns_to_rest_when_the_next_behaviour_ends(tmp_path) -> None:
+    d = driver(tmp_path)
+    clock = [100.0]
+    d.now = lambda: clock[0]
+    s = ActuationSettings()
+    d.perform(act("wave", gesture_s=s.gestures["wave"]))
+    clock[0] += 0.5
+    d.halt()  # held where it stopped, as an emergency stop must
+    assert d.pose["right_shoulder"] == pytest.approx(40.0)
+    d.perform(act("none", gesture_s=0.0))  # a line with no gesture
+    clock[0] += 3.0
+    d.rest()  # its end: the arm comes down
+    clock[0] += 10.0
+    assert d._pose_now()["right_shoulder"] == s.physical.joints["right_shoulder"].rest

@@ -269,6 +269,19 @@ def test_an_invalid_reading_breaks_a_run_of_confirming_readings() -> None:
     assert sample_at(out, 3.5) == HeartRateSample(ns(3.5), 70.0, True, None)
 
 
+def test_readings_that_arrive_together_are_judged_as_taken_at_the_sensors_pace() -> None:
+    # A host stall piles readings up; the source stamps them 1 ns apart.
+    pipe = HeartRatePipeline()
+    feed_on_grid(pipe, 0.0, [70, 71, 72])
+    t = ns(1.5)
+    for k, bpm in enumerate([74, 76, 78]):
+        pipe.feed(t + k, bpm)
+    assert pipe.counters["artefact"] == 0 and pipe.counters["accepted"] == 6
+    for k, bpm in enumerate([140, 78]):  # a spike within a burst is still one
+        pipe.feed(t + 10 + k, bpm)
+    assert pipe.counters["artefact"] == 1
+
+
 def test_the_first_reading_after_a_stale_gap_is_accepted_whatever_its_jump() -> None:
     pipe = HeartRatePipeline()
     pipe.feed(0, 70.0)

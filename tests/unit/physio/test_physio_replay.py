@@ -271,6 +271,26 @@ def test_a_row_far_from_both_its_neighbours_is_a_bad_time_and_the_rest_plays(tmp
     assert len(samples(replay_offline(rec))) < 200
 
 
+@pytest.mark.parametrize("where", ["first", "last"])
+def test_a_first_or_last_row_far_out_of_order_is_a_bad_time_and_the_rest_plays(tmp_path: Path, where: str) -> None:
+    # The first row stamped 1.7e9 s made every later row out of order: the whole recording was lost.
+    rows = [f"{t},{70 + t % 3}" for t in range(1, 60)]
+    typo = "1700000000,72" if where == "first" else "-1700000000,72"
+    path = tmp_path / "edge.csv"
+    path.write_text("\n".join(["t_s,bpm"] + ([typo] + rows if where == "first" else rows + [typo])) + "\n")
+    rec = read_recording(path)
+    (err,) = rec.errors
+    assert (err.line, err.reason) == ((2 if where == "first" else 61), "replay.bad_time")
+    assert [i.t_ns // S for i in rec.items] == list(range(1, 60))
+
+
+def test_a_first_row_long_before_the_rest_is_kept_as_a_pause(tmp_path: Path) -> None:
+    path = tmp_path / "pause_first.csv"
+    path.write_text("t_s,bpm\n0,70\n100000,71\n100001,72\n")
+    rec = read_recording(path)
+    assert rec.errors == [] and [i.bpm for i in rec.items] == [70, 71, 72]
+
+
 def test_a_time_jump_the_rows_after_it_share_is_kept_as_a_pause(tmp_path: Path) -> None:
     path = tmp_path / "pause.csv"
     path.write_text("t_s,bpm\n0,70\n1,71\n100000,72\n100001,73\n")

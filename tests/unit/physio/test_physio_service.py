@@ -50,6 +50,19 @@ def test_readings_become_2hz_heart_rate_messages_with_baseline_and_arousal() -> 
     assert "baseline ready: 70.0 bpm" in svc.status_notes()
 
 
+def test_a_live_source_takes_a_baseline_at_start_so_a_restart_during_a_game_is_not_blind() -> None:
+    # A game's start is announced once; a physio restarted during the game never hears it.
+    svc, sent = service(source="sim")
+    svc.on_start()
+    t0 = svc.core.pipeline.now_ns
+    for i in range(1, 16):
+        svc.feed(t0 + i * S // 2, 70.0 if i <= 11 else 80.0, True)
+    assert of(sent, HeartRate)[-1].arousal == "high"  # no game event: the baseline of the start
+    assert "baseline ready: 70.0 bpm" in svc.status_notes()
+    svc.game(GameEvent(event="started", game_id="g", user_id="u"), None)  # a game: a new one
+    assert svc.core.baseline_bpm is None
+
+
 def test_the_sim_source_feeds_the_world_s_readings_in_world_time() -> None:
     svc, _ = service(source="sim")
     ((topic, handler),) = svc._extra_handlers
