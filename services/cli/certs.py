@@ -1,11 +1,16 @@
 """``brian certs``: a CA and one certificate per service, host and tool, for mutual TLS.
 
 Made with the ``cryptography`` package (EC P-256 keys, PKCS#8 PEM). Every certificate's common
-name is the process's name (``vision`` ... ``sim``, ``router``, ``tool``): the router's access
-control (common/security.py) tells the roles apart by it. Every certificate carries the same
-subject alternative names (``localhost``, ``127.0.0.1`` and the ``--san`` you give), so a
-service's certificate also works as a listener in the mesh layout, and the router's for the
-addresses clients dial.
+name is the process's name (``vision`` ... ``sim``, ``router``, ``tool``, ``operator``): the
+router's access control (common/security.py) tells the roles apart by it.
+
+Only a *listener* can act as a TLS server: its certificate has the ``serverAuth`` usage and the
+subject alternative names clients check (``localhost``, ``127.0.0.1`` and the ``--san`` you
+give). The router is the one listener by default, and its certificate is server-only. Every
+other certificate is ``clientAuth`` only and names no host, so a client refuses it as a server:
+``tool.pem`` (on both hosts) or a service's certificate cannot pose as the router. The mesh
+layout with ``protocol: tls`` has every service listen: name them with ``listeners`` (``brian
+certs --listeners``) and they are made for both uses.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from pathlib import Path
 from common.security import ROLES, ROUTER
 
 DEFAULT_NAMES = (*ROLES, ROUTER)
+"""Every role's certificate (each service, ``tool``, ``operator``) and the router's."""
 MAX_DAYS = 36500
 """Longest validity ``brian certs`` makes (100 years; X.509 dates end in 9999)."""
 
@@ -81,11 +87,16 @@ def _write_key(path: Path, key) -> None:
 
 
 def make_certs(out: Path, names: Iterable[str] = DEFAULT_NAMES, sans: Iterable[str] = (),
-               days: int = 825, ca_name: str = "brian-ca") -> list[Path]:
+               days: int = 825, ca_name: str = "brian-ca", listeners: Iterable[str] = ()) -> list[Path]:
     """Write ``ca.pem``/``ca.key`` (reused if present) and ``<name>.pem``/``<name>.key``; return the files.
 
+    ``router`` (when among ``names``) and ``listeners`` get ``serverAuth`` and the subject
+    alternative names (``localhost``, ``127.0.0.1``, ``sans``); the router's is server-only,
+    other listeners' are for both uses; every other certificate is ``clientAuth`` only, with no
+    subject alternative name.
+
     Raises:
-        ValueError: A name, a subject alternative name or ``days`` is invalid (see
+        ValueError: A name, a listener, a subject alternative name or ``days`` is invalid (see
             :func:`check_names`, :func:`check_days`); checked before anything is written.
     """
     from cryptography import x509
@@ -94,6 +105,10 @@ def make_certs(out: Path, names: Iterable[str] = DEFAULT_NAMES, sans: Iterable[s
     from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
     names, days = check_names(names), check_days(days)
+    servers = set(listeners)
+    if servers - set(names):
+        raise ValueError(f"listener(s) {sorted(servers - set(names))} are not among the certificates made")
+    servers |= {ROUTER} & set(names)
     alt = _san(["localhost", "127.0.0.1", *sans])
     out.mkdir(parents=True, exist_ok=True)
     now = dt.datetime.now(dt.timezone.utc) - dt.timedelta(minutes=5)
@@ -122,20 +137,30 @@ def make_certs(out: Path, names: Iterable[str] = DEFAULT_NAMES, sans: Iterable[s
         written += [ca_pem, ca_key_path]
     for name in names:
         key = ec.generate_private_key(ec.SECP256R1())
-        cert = (
+        if name == ROUTER:
+            usage = [ExtendedKeyUsageOID.SERVER_AUTH]
+        elif name in servers:
+            usage = [ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]
+        else:
+            usage = [ExtendedKeyUsageOID.CLIENT_AUTH]
+        builder = (
             x509.CertificateBuilder()
             .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)]))
             .issuer_name(ca_cert.subject).public_key(key.public_key())
             .serial_number(x509.random_serial_number())
             .not_valid_before(now).not_valid_after(now + dt.timedelta(days=days))
             .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-            .add_extension(alt, critical=False)
-            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH,
-                                                  ExtendedKeyUsageOID.CLIENT_AUTH]), critical=False)
+            .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=False, crl_sign=False,
+                                         content_commitment=False, key_encipherment=False,
+                                         data_encipherment=False, key_agreement=False,
+                                         encipher_only=False, decipher_only=False), critical=True)
+            .add_extension(x509.ExtendedKeyUsage(usage), critical=False)
             .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key()),
                            critical=False)
-            .sign(ca_key, hashes.SHA256())
         )
+        if name in servers:
+            builder = builder.add_extension(alt, critical=False)
+        cert = builder.sign(ca_key, hashes.SHA256())
         _write_key(out / f"{name}.key", key)
         (out / f"{name}.pem").write_bytes(cert.public_bytes(serialization.Encoding.PEM))
         written += [out / f"{name}.pem", out / f"{name}.key"]

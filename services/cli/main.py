@@ -265,13 +265,21 @@ def router(profile: ProfileOpt = None, config: ConfigOpt = None,
 def certs(out_dir: Annotated[Path, typer.Argument(help="Folder for ca.pem and <name>.pem/.key")],
           san: Annotated[Optional[str], typer.Option(help="Extra host names/IPs the router is reached at, comma-separated")] = None,
           names: Annotated[Optional[str], typer.Option(help="Certificates to make, comma-separated (default: every "
-                                                            "service, router, tool)", callback=_cert_names)] = None,
-          days: Annotated[int, typer.Option(min=1, max=MAX_DAYS, help="Validity in days")] = 825) -> None:
-    """Make a CA and one mTLS certificate per service, the router and tools (CN = name)."""
+                                                            "service, router, tool, operator)",
+                                                       callback=_cert_names)] = None,
+          days: Annotated[int, typer.Option(min=1, max=MAX_DAYS, help="Validity in days")] = 825,
+          listeners: Annotated[Optional[str], typer.Option(help="Certificates that may also serve TLS, comma-separated "
+                                                                "(only the mesh layout with protocol tls needs any; "
+                                                                "the router's always does)")] = None) -> None:
+    """Make a CA and one mTLS certificate per service, the router, tool and operator (CN = name).
+
+    Only the router's certificate (and --listeners) can act as a TLS server; the others are client-only.
+    """
     from services.cli.certs import DEFAULT_NAMES, make_certs
 
     try:
-        files = make_certs(out_dir, names.split(",") if names else DEFAULT_NAMES, san.split(",") if san else (), days)
+        files = make_certs(out_dir, names.split(",") if names else DEFAULT_NAMES, san.split(",") if san else (), days,
+                           listeners=listeners.split(",") if listeners else ())
     except ValueError as exc:
         err.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None

@@ -2,7 +2,7 @@
 
 :class:`Hosts` makes the namespaces (root only), runs processes in them and cuts or restores the
 link; :func:`start_two_hosts` starts the router layout exactly as docs/deployment.md describes it
-(mutual TLS, the ACL on); :class:`Observer` is a ``tool`` session inside a namespace
+(mutual TLS, the ACL on); :class:`Observer` is an ``operator`` session inside a namespace
 (``tests/harness/observer.py``) whose reports the test waits on. Traffic never leaves the two
 namespaces.
 """
@@ -163,7 +163,7 @@ class TwoHosts:
         return self.router
 
     def observer(self, *record: str) -> Observer:
-        """A ``tool`` session in the edge namespace recording the catalogue topics ``record``."""
+        """An ``operator`` session in the edge namespace recording the catalogue topics ``record``."""
         return Observer(self.hosts, self.hosts.edge, self.env, record, self.logs / "observer.log")
 
     def log(self, name: str) -> str:

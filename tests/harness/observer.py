@@ -1,8 +1,9 @@
 """A tool session that reports what it sees as JSON lines: run inside a network namespace.
 
 ``python -m tests.harness.observer TOPIC...`` (catalogue names such as ``DELIB_GAME``) opens a
-``tool`` session from the profile and environment (``BRIAN_*``), and writes one JSON object per
-line on stdout:
+session presenting the ``operator`` certificate (it starts games and exports people's data,
+which the ACL allows only the operator) from the profile and environment (``BRIAN_*``), and
+writes one JSON object per line on stdout:
 
 * ``{"ev": "alive", "t": ..., "service": ..., "alive": true|false}`` on every liveliness change;
 * ``{"ev": "msg", "t": ..., "delay_s": ..., "key": "<service>/<stream>", "data": {...}}`` for
@@ -30,6 +31,7 @@ from common.config import ServiceConfig, load_config
 from common.messages.base import DecodeError, decode
 from common.messages.deliberation import GameRequest, UsersRequest
 from common.messages.system import StatusRequest
+from common.security import OPERATOR
 
 _ASK = {"game": (topics.DELIB_GAME_Q, GameRequest), "users": (topics.DELIB_USERS_Q, UsersRequest)}
 
@@ -74,7 +76,7 @@ def main(names: list[str]) -> int:
     net = load_config(ServiceConfig, "tool").network
     robot = os.environ["BRIAN_COMMON__ROBOT"]
     out, inbox, done = _Out(), Inbox(), threading.Event()
-    with ZenohBus("observer", net.for_tool()) as bus:
+    with ZenohBus("observer", net.for_tool(OPERATOR)) as bus:
         bus.watch_liveliness(topics.liveliness_pattern(robot), inbox)
         for name in names:
             bus.subscribe(getattr(topics, name), robot, inbox)

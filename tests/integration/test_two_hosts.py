@@ -2,8 +2,9 @@
 
 The edge namespace runs ``brian router`` and ``brian up --services deliberation``; the robot
 namespace runs ``brian up --services vision,speech,physio,actuation,sim --connect tls/EDGE:PORT``.
-An observer (``tests/harness/observer.py`` inside the edge namespace, with the ``tool``
-certificate) starts a game and the test waits for its end. Traffic stays inside the two namespaces.
+An observer (``tests/harness/observer.py`` inside the edge namespace, with the ``operator``
+certificate: the ACL lets only the operator start games) starts a game and the test waits for
+its end. Traffic stays inside the two namespaces.
 
 The certificate and role tests need no namespaces: they run a router on loopback.
 """

@@ -6,7 +6,7 @@ import pytest
 
 from common import topics
 from common.config import ConfigError, NetworkSettings, ServiceConfig, TlsSettings, load_config
-from common.security import TOOL, acl_config, may_publish, published_keys, tls_keys
+from common.security import OPERATOR, TOOL, acl_config, may_publish, published_keys, tls_keys
 
 TLS = TlsSettings(ca="/c/ca.pem", cert="/c/{name}.pem", key="/c/{name}.key")
 
@@ -38,7 +38,7 @@ def test_the_mesh_layout_is_unchanged() -> None:
 
 def test_acl_lets_each_service_publish_only_its_catalogue_streams() -> None:
     for t in topics.TOPICS:
-        for role in (*topics.SERVICES, TOOL):
+        for role in (*topics.SERVICES, TOOL, OPERATOR):
             assert may_publish(role, t.key("r1")) == (role == t.service), (role, t.key("r1"))
     assert published_keys("deliberation") == sorted(
         f"brian/*/deliberation/{t.stream}" for t in topics.TOPICS if t.service == "deliberation")
@@ -46,10 +46,10 @@ def test_acl_lets_each_service_publish_only_its_catalogue_streams() -> None:
 
 def test_only_deliberation_may_command_actuation() -> None:
     for key in (topics.DELIB_BEHAVIOUR.key("r"), topics.DELIB_STOP.key("r")):
-        assert [r for r in (*topics.SERVICES, TOOL) if may_publish(r, key)] == ["deliberation"]
+        assert [r for r in (*topics.SERVICES, TOOL, OPERATOR) if may_publish(r, key)] == ["deliberation"]
     acl = acl_config()
     assert acl["default_permission"] == "deny"
-    assert {s["id"] for s in acl["subjects"]} == {*topics.SERVICES, TOOL}
+    assert {s["id"] for s in acl["subjects"]} == {*topics.SERVICES, TOOL, OPERATOR}
     puts = [r for r in acl["rules"] if "put" in r["messages"] and "ingress" in r["flows"]]
     for r in puts:
         svc = r["id"].removesuffix("_publish")
