@@ -6,7 +6,8 @@ A profile (``deploy/<name>.yaml``) has three sections, each a mapping::
     network:  {host: 127.0.0.1, base_port: 7460}
     services: {vision: {backend: sim}, physio: {...}, ...}
 
-and, in a multi-host profile, ``deploy: {services: [vision, ...]}`` (what this host runs).
+and, in a multi-host profile, ``deploy: {services: [vision, ...]}`` (what this host runs;
+``BRIAN_DEPLOY__SERVICES='["vision", "sim"]'`` overrides it).
 
 A service's config class declares ``common``, ``network``, ``zenoh`` and one section named
 after the service. Environment variables override the file with ``__`` between levels, for
@@ -318,7 +319,11 @@ def read_profile(profile: str | None = None, path: str | Path | None = None) -> 
     try:
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(f"cannot read config file {file}: {exc.strerror}") from None
+        known = ""
+        if file.parent == DEPLOY_DIR and not file.exists():
+            names = sorted(p.stem for p in DEPLOY_DIR.glob("*.yaml"))
+            known = f" (profiles in {DEPLOY_DIR}: {', '.join(names) or 'none'})"
+        raise ConfigError(f"cannot read config file {file}: {exc.strerror}{known}") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"config file {file} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     try:
@@ -356,19 +361,41 @@ class DeploySettings(Section):
         return v
 
 
+def _deploy_env(env: dict[str, str]) -> dict[str, Any]:
+    """``BRIAN_DEPLOY__<KEY>`` overrides (names in any case, values JSON as for every list)."""
+    out: dict[str, Any] = {}
+    for key in DeploySettings.model_fields:
+        name = f"{ENV_PREFIX}DEPLOY__{key.upper()}"
+        value = next((v for k, v in env.items() if k.upper() == name), None)
+        if value is None:
+            continue
+        try:
+            parsed = json.loads(value)
+        except ValueError:
+            parsed = None
+        if not isinstance(parsed, list):
+            raise ConfigError(f"{name}={value!r} must be a JSON list, e.g. {name}='[\"vision\", \"sim\"]'")
+        out[key] = parsed
+    return out
+
+
 def deploy_settings(profile: str | None = None, path: str | Path | None = None) -> DeploySettings:
-    """The ``deploy`` section of a profile (defaults when it has none).
+    """The ``deploy`` section of a profile (defaults when it has none), then the environment
+    (``BRIAN_DEPLOY__SERVICES='["vision", "sim"]'``; ``[]``: every service).
 
     Raises:
-        ConfigError: The file is bad (see :func:`read_profile`) or the section does not
-            validate; the message names the file.
+        ConfigError: The file is bad (see :func:`read_profile`), an override is not a JSON
+            list, or the result does not validate; the message names the file or the variable.
     """
     data = read_profile(profile, path)
+    overrides = _deploy_env(dict(os.environ))
     try:
-        return DeploySettings.model_validate(data.get("deploy") or {})
+        return DeploySettings.model_validate({**(data.get("deploy") or {}), **overrides})
     except ValidationError as exc:
         where = describe(exc, prefix="deploy")
-        raise ConfigError(f"config file {profile_path(profile, path)}: {where}") from None
+        source = ", ".join(f"{ENV_PREFIX}DEPLOY__{k.upper()}" for k in overrides)
+        raise ConfigError(f"config file {profile_path(profile, path)}"
+                          + (f" with {source} from the environment" if source else "") + f": {where}") from None
 
 
 C = TypeVar("C", bound=ServiceConfig)

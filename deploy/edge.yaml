@@ -9,6 +9,8 @@ common:
   robot: ${BRIAN_ROBOT:brian1}
   time_scale: 1.0
   seed: 0
+# The robot's simulated backends need the sim service on one of the hosts
+# (docs/deployment.md, "Simulated or real sensors").
 deploy:
   services: [deliberation]
 network:
@@ -21,7 +23,7 @@ network:
   access_control: true
   tls:
     ca: ${BRIAN_CERTS:/etc/brian/certs}/ca.pem
-    cert: "${BRIAN_CERTS:/etc/brian/certs}/{name}.pem"   # {name}: the service, router or tool
+    cert: "${BRIAN_CERTS:/etc/brian/certs}/{name}.pem"   # {name}: the service, router, tool or operator
     key: "${BRIAN_CERTS:/etc/brian/certs}/{name}.key"
     mtls: true
 services:

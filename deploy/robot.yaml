@@ -9,6 +9,10 @@ common:
   robot: ${BRIAN_ROBOT:brian1}
   time_scale: 1.0
   seed: 0
+# vision, speech and physio below default to simulated backends, which need the
+# simulated world: for a simulated robot add sim (brian up --services vision,speech,physio,actuation,sim,
+# or BRIAN_DEPLOY__SERVICES in /etc/brian/brian.env); for real sensors switch the backends
+# (docs/deployment.md, "Simulated or real sensors").
 deploy:
   services: [vision, speech, physio, actuation]
 network:
@@ -19,7 +23,7 @@ network:
   access_control: true
   tls:
     ca: ${BRIAN_CERTS:/etc/brian/certs}/ca.pem
-    cert: "${BRIAN_CERTS:/etc/brian/certs}/{name}.pem"   # {name}: the service, router or tool
+    cert: "${BRIAN_CERTS:/etc/brian/certs}/{name}.pem"   # {name}: the service, router, tool or operator
     key: "${BRIAN_CERTS:/etc/brian/certs}/{name}.key"
     mtls: true
 services:

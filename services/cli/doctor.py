@@ -4,7 +4,8 @@ Checks, in order, each reported as ok / warn / fail with a sentence:
 
 1. the profile loads and validates;
 2. the TLS files exist, parse, are signed by the CA, are in date, carry the expected common
-   name, and the router's certificate names the address clients dial;
+   name, each private key is the one of its certificate, and the router's certificate names
+   the address clients dial;
 3. every endpoint answers a TCP connect (with a timeout);
 4. a Zenoh session opens with this host's settings (TLS errors are put in words);
 5. which services are alive, on which host, and what each host should put in its connect list.
@@ -78,8 +79,9 @@ def _cert_checks(cfg: ServiceConfig, names: list[str], dial_hosts: list[str]) ->
             out.append(Check(f"tls {name}", "fail", f"{cert_path} is not a PEM certificate: {exc}"))
             continue
         problems = []
-        if not key_path.exists():
-            problems.append(f"its key {key_path} is missing")
+        key_problem = _key_problem(cert, key_path)
+        if key_problem:
+            problems.append(key_problem)
         try:
             cert.verify_directly_issued_by(ca)
         except (ValueError, TypeError, Exception):  # noqa: BLE001 - any failure means "not ours"
@@ -106,6 +108,32 @@ def _cert_checks(cfg: ServiceConfig, names: list[str], dial_hosts: list[str]) ->
                          "; ".join(problems) or f"{cert_path}: CN={name}, valid until "
                                                 f"{cert.not_valid_after_utc:%Y-%m-%d}"))
     return out
+
+
+def _key_problem(cert: Any, key_path: Path) -> str | None:
+    """None if ``key_path`` holds the private key of ``cert``, else what is wrong, in words."""
+    from cryptography.hazmat.primitives import serialization
+
+    try:
+        data = key_path.read_bytes()
+    except FileNotFoundError:
+        return f"its key {key_path} is missing"
+    except PermissionError:
+        return (f"its key {key_path} cannot be read by this user (keys are private: run brian doctor as "
+                f"the user the services run as, e.g. sudo -u brian)")
+    except OSError as exc:
+        return f"its key {key_path} cannot be read: {exc.strerror or exc}"
+    try:
+        key = serialization.load_pem_private_key(data, password=None)
+    except TypeError:
+        return f"its key {key_path} is encrypted (Zenoh needs it unencrypted, as brian certs writes it)"
+    except Exception as exc:  # noqa: BLE001 - cryptography raises several kinds
+        return f"its key {key_path} is not a PEM private key ({str(exc).splitlines()[0] if str(exc) else exc})"
+    spki = serialization.Encoding.DER, serialization.PublicFormat.SubjectPublicKeyInfo
+    if key.public_key().public_bytes(*spki) != cert.public_key().public_bytes(*spki):
+        return (f"its key {key_path} does not match it (the key belongs to another certificate: copy the "
+                f"{key_path.name} made with this {key_path.stem}.pem)")
+    return None
 
 
 def _is_any(host: str) -> bool:

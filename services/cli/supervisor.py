@@ -1,8 +1,17 @@
 """Runs services as supervised child processes on this host.
 
 Each child is ``python -m services.<name>`` in its own session (so a terminal's Ctrl-C reaches
-only the supervisor, which then stops the children in order). A child that dies unexpectedly is
-restarted with a growing back-off, up to a limit.
+only the supervisor, which then stops the children in order).
+
+Restart policy (``brian up``): a child that dies unexpectedly is restarted, no sooner than
+:meth:`Supervisor.backoff` seconds after its last start (0.5 s, doubling, at most 5 s). A child
+that ran at least ``healthy_after_s`` (30 s) before it died had a healthy run: its count of
+restarts goes back to 0. After ``max_restarts`` (5) restarts in a row that each died sooner, the
+supervisor gives up on it: :meth:`Supervisor.wait` stops every other child and raises
+``SystemExit(EXIT_GAVE_UP)``, so ``brian up`` exits non-zero and systemd (``Restart=always``)
+starts the whole host again. A robot that boots long before the edge router therefore keeps
+retrying (each client exits after ``network.connect_timeout_ms``) instead of idling with no
+children.
 """
 
 from __future__ import annotations
@@ -14,22 +23,47 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 log = logging.getLogger(__name__)
 
+EXIT_GAVE_UP = 3
+"""The exit code of ``brian up`` when it gave up on a service (see :class:`GaveUp`)."""
+
+
+class GaveUp(SystemExit):
+    """Raised by :meth:`Supervisor.wait` after it gave up on a child and stopped the others.
+
+    A ``SystemExit`` so that a command that does not catch it (``brian up``) exits with
+    :data:`EXIT_GAVE_UP` and its service manager restarts it.
+    """
+
+
+def service_command(name: str) -> list[str]:
+    """The command line of service ``name``: ``python -m services.<name>``."""
+    return [sys.executable, "-m", f"services.{name}"]
+
 
 @dataclass
 class Child:
-    """One supervised process."""
+    """One supervised process.
+
+    Attributes:
+        restarts: Restarts in the current run of quick deaths (a healthy run resets it).
+        exited_at: When the watcher saw the current process dead (None: running or restarted).
+        given_up: The supervisor stopped restarting it (``max_restarts`` quick deaths in a row).
+    """
 
     name: str
     proc: subprocess.Popen[bytes] | None = None
     restarts: int = 0
     started_at: float = 0.0
+    exited_at: float | None = None
     log_path: Path | None = None
     exit_code: int | None = None
+    given_up: bool = False
 
 
 @dataclass
@@ -41,7 +75,19 @@ class Supervisor:
         env: Extra environment for every child (profile, overrides).
         log_dir: Each child's stdout and stderr go to ``<log_dir>/<name>.log`` (None: inherit).
         restart: Restart children that die unexpectedly.
-        max_restarts: Give up on a child after this many restarts.
+        max_restarts: Give up on a child after this many restarts in a row, each of which died
+            within ``healthy_after_s`` of its start.
+        healthy_after_s: A child that ran at least this long before it died had a healthy run:
+            its restart count is reset to 0 (longer than ``network.connect_timeout_ms``, so a
+            client that never finds its router does not count as healthy).
+        backoff_s: The least time between a child's start and its first restart; it doubles
+            with each further restart in a row (see :meth:`backoff`).
+        backoff_max_s: The cap of that back-off.
+        poll_s: How often the watcher looks at the children.
+        command: A service name's command line (tests run small scripts instead).
+        clock: The monotonic clock the policy uses (tests move a fake one).
+        children: The children by name (after :meth:`start`).
+        sweeps: How many times the watcher has looked at the children (tests wait on it).
     """
 
     services: list[str]
@@ -49,8 +95,16 @@ class Supervisor:
     log_dir: Path | None = None
     restart: bool = True
     max_restarts: int = 5
+    healthy_after_s: float = 30.0
+    backoff_s: float = 0.5
+    backoff_max_s: float = 5.0
+    poll_s: float = 0.2
+    command: Callable[[str], list[str]] = service_command
+    clock: Callable[[], float] = time.monotonic
     children: dict[str, Child] = field(default_factory=dict)
+    sweeps: int = 0
     _stopping: threading.Event = field(default_factory=threading.Event)
+    _gave_up: threading.Event = field(default_factory=threading.Event)
     _lock: threading.Lock = field(default_factory=threading.Lock)
     _watcher: threading.Thread | None = None
 
@@ -62,6 +116,11 @@ class Supervisor:
         self._watcher = threading.Thread(target=self._watch, name="supervisor", daemon=True)
         self._watcher.start()
 
+    def backoff(self, restarts: int) -> float:
+        """The least time from a child's last start to its next restart, after ``restarts``
+        restarts in a row: ``backoff_s * 2**restarts``, at most ``backoff_max_s``."""
+        return min(self.backoff_max_s, self.backoff_s * 2 ** min(restarts, 32))
+
     def _spawn(self, child: Child) -> None:
         env = {**os.environ, **self.env, "PYTHONUNBUFFERED": "1"}
         out = None
@@ -70,7 +129,7 @@ class Supervisor:
             child.log_path = self.log_dir / f"{child.name}.log"
             out = open(child.log_path, "ab")  # noqa: SIM115 - handed to the child, closed with it
         child.proc = subprocess.Popen(
-            [sys.executable, "-m", f"services.{child.name}"],
+            self.command(child.name),
             env=env,
             stdout=out,
             stderr=subprocess.STDOUT if out else None,
@@ -79,26 +138,43 @@ class Supervisor:
         )
         if out is not None:
             out.close()
-        child.started_at = time.monotonic()
+        child.started_at, child.exited_at = self.clock(), None
         log.info("started %s (pid %d)", child.name, child.proc.pid)
 
     def _watch(self) -> None:
-        while not self._stopping.wait(0.2):
+        while not self._stopping.wait(self.poll_s):
             with self._lock:
                 for child in self.children.values():
-                    if child.proc is None or child.proc.poll() is None:
-                        continue
-                    code = child.proc.returncode
-                    if not self.restart or child.restarts >= self.max_restarts:
-                        log.error("%s exited with %s; not restarting", child.name, code)
-                        child.exit_code, child.proc = code, None
-                        continue
-                    backoff = min(5.0, 0.5 * 2**child.restarts)
-                    if time.monotonic() - child.started_at < backoff:
-                        continue
-                    child.restarts += 1
-                    log.warning("%s exited with %s; restart %d", child.name, code, child.restarts)
-                    self._spawn(child)
+                    self._look_at(child)
+                self.sweeps += 1
+
+    def _look_at(self, child: Child) -> None:
+        if child.proc is None or child.proc.poll() is None:
+            return
+        code, now = child.proc.returncode, self.clock()
+        if child.exited_at is None:  # just seen dead
+            child.exited_at = now
+            ran = now - child.started_at
+            if ran >= self.healthy_after_s:
+                child.restarts = 0
+            if not self.restart:
+                log.error("%s exited with %s; not restarting", child.name, code)
+                child.exit_code, child.proc = code, None
+                return
+            if child.restarts >= self.max_restarts:
+                log.error("%s exited with %s; it died %d times in a row within %.0f s of starting: giving up "
+                          "(brian up stops with exit code %d, for its service manager to start it again)",
+                          child.name, code, child.restarts + 1, self.healthy_after_s, EXIT_GAVE_UP)
+                child.exit_code, child.proc, child.given_up = code, None, True
+                self._gave_up.set()
+                return
+            log.warning("%s exited with %s after %.1f s; restarting it in %.1f s", child.name, code, ran,
+                        max(0.0, child.started_at + self.backoff(child.restarts) - now))
+        if now - child.started_at < self.backoff(child.restarts):
+            return
+        child.restarts += 1
+        log.warning("restarting %s (restart %d in a row)", child.name, child.restarts)
+        self._spawn(child)
 
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
         """Send ``sig`` to one child (tests use it to simulate a crash)."""
@@ -133,6 +209,16 @@ class Supervisor:
         return codes
 
     def wait(self) -> None:
-        """Block until :meth:`stop` is called from elsewhere (a signal handler)."""
-        while not self._stopping.wait(0.5):
-            pass
+        """Block until :meth:`stop` is called from elsewhere (a signal handler), or until the
+        supervisor gives up on a child.
+
+        Raises:
+            GaveUp: A child was given up on (``max_restarts`` quick deaths in a row); every
+                other child has been stopped. Its code is :data:`EXIT_GAVE_UP`.
+        """
+        while not self._stopping.is_set():
+            if self._gave_up.wait(0.5):
+                names = [c.name for c in self.children.values() if c.given_up]
+                codes = self.stop()
+                log.error("gave up on %s; stopped the rest (exit codes %s)", ", ".join(names), codes)
+                raise GaveUp(EXIT_GAVE_UP)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import asyncio
 import importlib
+import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Coroutine
@@ -42,7 +44,7 @@ from services.physio.sources.base import HeartRateSource, SourceHost
 if TYPE_CHECKING:
     from services.physio.config import BleSettings, PhysioSettings
 
-__all__ = ["BleApi", "BleClient", "BleSource", "BleakApi", "FoundDevice", "load_api", "scan"]
+__all__ = ["BleApi", "BleClient", "BleSource", "BleakApi", "FoundDevice", "explain_stack_error", "load_api", "scan"]
 
 T = TypeVar("T")
 _DISCONNECT_TIMEOUT_S = 5.0
@@ -193,6 +195,41 @@ def load_api(name: str, options: dict[str, Any]) -> BleApi:
 def scan(api: BleApi, timeout_s: float, adapter: str | None = None) -> list[FoundDevice]:
     """Scan for heart-rate monitors from synchronous code (``brian physio scan``)."""
     return asyncio.run(api.scan(timeout_s, adapter))
+
+
+_DEFAULT_SYSTEM_BUS = "unix:path=/run/dbus/system_bus_socket"
+
+
+def explain_stack_error(exc: BaseException, adapter: str | None) -> str:
+    """What a failure of the BLE stack means, in words, followed by the original error.
+
+    On Linux bleak talks to BlueZ (``bluetoothd``) over the system D-Bus: no D-Bus socket shows
+    up as a bare ``FileNotFoundError``, no BlueZ as a D-Bus ``ServiceUnknown``, an adapter that
+    is missing or off as ``BleakBluetoothNotAvailableError``. Other errors (a device that does
+    not answer) are given as they are, with the adapter.
+    """
+    where = f"adapter {adapter}" if adapter else "the default Bluetooth adapter"
+    raw = f"{type(exc).__name__}: {exc}"
+    dbus_error = str(getattr(exc, "dbus_error", "") or "")
+    reason = getattr(getattr(exc, "reason", None), "name", "") if type(exc).__name__ == \
+        "BleakBluetoothNotAvailableError" else ""
+    if dbus_error == "org.freedesktop.DBus.Error.ServiceUnknown":
+        return (f"BlueZ (bluetoothd) is not running, so {where} cannot be used: start it "
+                f"(systemctl start bluetooth) [{raw}]")
+    if dbus_error == "org.bluez.Error.NotReady" or reason == "POWERED_OFF":
+        return f"{where} is powered off: is Bluetooth on? (rfkill unblock bluetooth; bluetoothctl power on) [{raw}]"
+    if "AccessDenied" in dbus_error or reason.startswith("DENIED"):
+        return (f"this user may not use BlueZ over D-Bus ({where}): add it to the bluetooth group "
+                f"(usermod -aG bluetooth USER) [{raw}]")
+    if reason in ("NO_BLUETOOTH", "NO_BLE_CENTRAL_ROLE") or (adapter and dbus_error.endswith("UnknownObject")):
+        return (f"no Bluetooth adapter ({where}, BLE central role) found by BlueZ: is Bluetooth on, is the "
+                f"adapter plugged in and its name right (bluetoothctl list)? [{raw}]")
+    if (isinstance(exc, (FileNotFoundError, ConnectionRefusedError, PermissionError)) and exc.filename is None
+            and sys.platform.startswith("linux")):
+        bus = os.environ.get("DBUS_SYSTEM_BUS_ADDRESS") or _DEFAULT_SYSTEM_BUS
+        return (f"cannot reach the system D-Bus at {bus.removeprefix('unix:path=')}, through which BlueZ "
+                f"drives {where}: is Bluetooth on, and are D-Bus and BlueZ (bluetoothd) running? [{raw}]")
+    return f"{raw} ({where})"
 
 
 class _Stopped(Exception):
@@ -364,8 +401,8 @@ class BleSource(HeartRateSource):
         except _Stopped:
             raise
         except Exception as exc:  # noqa: BLE001 - every stack error means "try again later"
-            self._report("ble.error", f"{type(exc).__name__}: {exc}", warning=True,
-                         state=f"error: {type(exc).__name__}: {exc}")
+            text = explain_stack_error(exc, cfg.adapter)
+            self._report("ble.error", text, warning=True, state=f"error: {text}")
         return self._session_packets > 0
 
     async def _watch(self, device: FoundDevice) -> None:
