@@ -27,12 +27,15 @@ import logging
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
+
+import zenoh
 
 from common.bus import Inbox, InboxItem, Publisher, QueryError, Request, ZenohBus
 from common.config import ServiceConfig
@@ -495,11 +498,26 @@ def _chain(a: Callable[[Message, Envelope], None], b: Callable[[Message, Envelop
 
 def run_service(cls: type[Service], profile: str | None = None, config_path: str | None = None) -> int:
     """Entry point of ``python -m services.<name>``: load config, set up logging, run."""
-    from common.config import load_config
+    from common.config import ConfigError, load_config
 
-    config = load_config(cls.config_class, cls.name, profile=profile, path=config_path)
+    try:
+        config = load_config(cls.config_class, cls.name, profile=profile, path=config_path)
+    except ConfigError as exc:
+        print(f"{cls.name}: {exc}", file=sys.stderr)  # before logging is set up; no traceback
+        return 2
     logging.basicConfig(
         level=config.common.log_level,
         format=f"%(asctime)s {cls.name} %(levelname)s %(message)s",
     )
-    return cls(config).run()
+    try:
+        return cls(config).run()
+    except zenoh.ZError as exc:
+        # Most often a client that found no router within connect/timeout_ms: one line, not a
+        # traceback, then exit 1 for the supervisor (or systemd) to try again.
+        z = config.zenoh_for(cls.name)
+        timeout = z.extra.get("connect/timeout_ms")
+        logging.getLogger(__name__).error(
+            "%s: cannot open its Zenoh session (%s, connecting to %s%s): %s", cls.name, z.mode,
+            ", ".join(z.connect) or "nothing", f" within {timeout} ms" if timeout else "",
+            str(exc).split(" at /")[0])
+        return 1

@@ -27,6 +27,7 @@ def _add_service_tools() -> None:
     from services.deliberation.cli import app as train_app
     from services.physio.cli import app as physio_app
     from services.speech.cli import app as speech_app
+    from services.cli.operator import game_app, users_app
     from services.vision.cli import app as vision_app
 
     app.add_typer(vision_app, name="vision")
@@ -34,6 +35,8 @@ def _add_service_tools() -> None:
     app.add_typer(physio_app, name="physio")
     app.add_typer(actuation_app, name="actuation")
     app.add_typer(train_app, name="train")
+    app.add_typer(game_app, name="game")
+    app.add_typer(users_app, name="users")
 
 
 _add_service_tools()
@@ -114,7 +117,7 @@ def up(
                                                         "(tls/EDGE:7447): router layout")] = None,
 ) -> None:
     """Start the services as supervised processes on this host; Ctrl-C stops them all."""
-    from services.cli.supervisor import Supervisor
+    from services.cli.supervisor import GaveUp, Supervisor
 
     names = services.split(",") if services else _profile_services(profile, config)
     unknown = [n for n in names if n not in SERVICES]
@@ -130,7 +133,12 @@ def up(
         signal.signal(sig, lambda *_: sup._stopping.set())
     sup.start()
     console.print(f"running {', '.join(names)}; Ctrl-C stops them")
-    sup.wait()
+    try:
+        sup.wait()
+    except GaveUp as exc:
+        err.print(f"[red]error:[/red] gave up on {', '.join(c.name for c in sup.children.values() if c.given_up)} "
+                  f"after {sup.max_restarts} quick restarts; stopped the rest (see its log)")
+        raise typer.Exit(exc.code) from None
     codes = sup.stop()
     console.print(f"stopped: {codes}")
 
