@@ -7,7 +7,6 @@ count gets one clear error or is converted, in one place.
 
 from __future__ import annotations
 
-import io
 import math
 import wave
 from dataclasses import dataclass
@@ -63,14 +62,27 @@ class Audio:
         return out
 
 
+MAX_RATE = 384_000
+"""The highest sample rate accepted (the highest audio interfaces offer); above it a header is junk."""
+
+_PCM = 0x0001
+_EXTENSIBLE = 0xFFFE
+_GUID_TAIL = bytes.fromhex("000000001000800000aa00389b71")
+"""The KSDATAFORMAT_SUBTYPE GUID after its first two bytes (the format tag: 1 is PCM)."""
+
+
 def read_wav(source: str | Path | bytes) -> Audio:
     """Read a PCM WAV file (8/16/24/32-bit, any rate, any channels) as :class:`Audio`.
+
+    Both the plain PCM header and ``WAVE_FORMAT_EXTENSIBLE`` with the PCM subformat (what sox and
+    ffmpeg write for 24-bit or more than two channels) are read.
 
     Args:
         source: A path, or the bytes of a file.
 
     Raises:
-        AudioError: ``not_found``, ``not_audio`` (not a PCM WAV file), ``empty`` or ``silent``.
+        AudioError: ``not_found``, ``not_audio`` (not a PCM WAV file, or an impossible format),
+            ``empty`` or ``silent``.
     """
     try:
         raw = source if isinstance(source, bytes) else Path(source).read_bytes()
@@ -78,15 +90,63 @@ def read_wav(source: str | Path | bytes) -> Audio:
         raise AudioError("not_found", f"no such file: {source}") from None
     except IsADirectoryError:
         raise AudioError("not_audio", f"{source} is a directory, not a WAV file") from None
-    try:
-        with wave.open(io.BytesIO(raw)) as w:
-            rate, channels, width, n = w.getframerate(), w.getnchannels(), w.getsampwidth(), w.getnframes()
-            data = w.readframes(n)
-    except (wave.Error, EOFError) as exc:
-        raise AudioError("not_audio", f"not a PCM WAV file ({exc or 'no RIFF/WAVE header'})") from None
-    if width not in (1, 2, 3, 4) or channels < 1 or rate < 4000:
-        raise AudioError("not_audio", f"unsupported WAV format: {width * 8}-bit, {channels} channels, {rate} Hz")
+    if not raw:
+        raise AudioError("empty", "the file is empty (0 bytes)")
+    rate, channels, width, data = parse_wav(raw)
     return from_pcm(data, rate, channels, width)
+
+
+def parse_wav(raw: bytes) -> tuple[int, int, int, bytes]:
+    """The format and sample bytes of a PCM WAV file: ``(rate, channels, width in bytes, data)``.
+
+    Chunks are walked from the RIFF header (odd-sized ones padded, unknown ones skipped, the first
+    ``fmt `` and ``data`` kept); a data chunk longer than the file (a recording that was not
+    closed) is read as far as it goes.
+
+    Raises:
+        AudioError: ``not_audio``, naming what is wrong.
+    """
+    if len(raw) < 12 or raw[:4] != b"RIFF" or raw[8:12] != b"WAVE":
+        raise AudioError("not_audio", "not a PCM WAV file (no RIFF/WAVE header)")
+    fmt: bytes | None = None
+    data: bytes | None = None
+    pos = 12
+    while pos + 8 <= len(raw):
+        cid, size = raw[pos:pos + 4], int.from_bytes(raw[pos + 4:pos + 8], "little")
+        if cid == b"fmt " and fmt is None:
+            fmt = raw[pos + 8:pos + 8 + size]
+        elif cid == b"data" and data is None:
+            data = raw[pos + 8:pos + 8 + size]
+        pos += 8 + size + (size & 1)
+    if fmt is None:
+        raise AudioError("not_audio", "not a PCM WAV file (no fmt chunk)")
+    if len(fmt) < 16:
+        raise AudioError("not_audio", f"not a PCM WAV file (fmt chunk of {len(fmt)} bytes, 16 needed)")
+    tag = int.from_bytes(fmt[0:2], "little")
+    channels = int.from_bytes(fmt[2:4], "little")
+    rate = int.from_bytes(fmt[4:8], "little")
+    block = int.from_bytes(fmt[12:14], "little")
+    bits = int.from_bytes(fmt[14:16], "little")
+    if tag == _EXTENSIBLE:
+        if len(fmt) < 40:
+            raise AudioError("not_audio", f"not a PCM WAV file (extensible fmt chunk of {len(fmt)} bytes, 40 needed)")
+        sub = fmt[24:40]
+        if sub[2:] != _GUID_TAIL:
+            raise AudioError("not_audio", "unsupported WAV format: extensible with an unknown subformat")
+        tag = int.from_bytes(sub[:2], "little")
+    if tag != _PCM:
+        what = "IEEE float" if tag == 3 else f"format tag 0x{tag:04x}"
+        raise AudioError("not_audio", f"unsupported WAV format: {what} (only integer PCM is read)")
+    width = block // channels if channels else 0
+    if channels < 1 or width not in (1, 2, 3, 4) or block != width * channels or bits > 8 * width:
+        raise AudioError("not_audio", f"unsupported WAV format: {bits}-bit in {block}-byte frames, "
+                                      f"{channels} channels")
+    if not 4000 <= rate <= MAX_RATE:
+        raise AudioError("not_audio", f"unsupported WAV format: a sample rate of {rate} Hz "
+                                      f"(4000 to {MAX_RATE} Hz are read)")
+    if data is None:
+        raise AudioError("empty", "no audio samples (no data chunk)")
+    return rate, channels, width, data
 
 
 def from_pcm(data: bytes, rate: int, channels: int = 1, width: int = 2) -> Audio:

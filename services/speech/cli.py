@@ -65,7 +65,7 @@ def recognize(
     settings = _settings(profile, confidence=confidence, reject_below=reject_below)
     try:
         pipeline = Pipeline(settings)
-    except DecoderError as exc:
+    except (DecoderError, ValueError) as exc:  # ConfigError is a ValueError
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     failed = 0

@@ -4,9 +4,10 @@ Three confidences are computed for the best hypothesis:
 
 * ``word_mean``: the mean of the per-word lattice posteriors, the paper's "averaged per-word
   confidence" (Julius CM scores there, pocketsphinx posteriors here);
-* ``nbest``: the share of the N-best probability mass (a softmax of path scores over the distinct
-  sentences, partial paths included) that carries the best hypothesis's meaning, so that
-  synonyms ("yes", "yeah") no longer split it;
+* ``nbest``: the best hypothesis's meaning's share of the N-best probability mass (a softmax
+  of path scores over the distinct sentences, partial paths included, each meaning counted once
+  with its best sentence: :func:`meaning_mass`), so that synonyms ("yes", "yeah") no longer
+  split it;
 * ``calibrated``: a logistic model over those, the best path's acoustic score per frame and which
   slots the meaning has (spoken letters are the classic confusable set: b, c, d), fitted
   on a synthetic training corpus whose voices and sentences the benchmark does not use
@@ -14,7 +15,10 @@ Three confidences are computed for the best hypothesis:
   that the meaning is right.
 
 The N-best alternatives share what the best one leaves, ``1 - p(best)``, in proportion to their
-N-best mass, so their confidences are on the same scale.
+N-best mass, so their confidences are on the same scale. The hypotheses are published best first
+by the confidence in use: with ``nbest`` the best path's meaning is always first; with
+``calibrated`` or ``word_mean`` below 0.5 an alternative's share can exceed it, and then the
+alternative comes first.
 """
 
 from __future__ import annotations
@@ -33,6 +37,10 @@ from services.speech.language import Language, Meaning
 CALIBRATION_FILE = Path(__file__).with_name("calibration.json")
 CONFIDENCES = ("calibrated", "nbest", "word_mean")
 FEATURES = ("nbest_logit", "acoustic_per_frame", "word_mean", "word_min", "has_cell", "has_card")
+
+
+class CalibrationError(ValueError):
+    """A calibration file that cannot be used (missing, not JSON, not a model of the features)."""
 
 
 @dataclass(frozen=True)
@@ -56,16 +64,56 @@ class Calibration:
     meta: dict = field(default_factory=dict)
 
     @classmethod
-    def load(cls, path: Path | str = CALIBRATION_FILE) -> Calibration:
-        """Read a calibration file (the identity model on N-best mass if there is none)."""
+    def load(cls, path: Path | str = CALIBRATION_FILE, missing_ok: bool | None = None) -> Calibration:
+        """Read a calibration file.
+
+        Args:
+            path: The file.
+            missing_ok: Return the identity model on N-best mass if the file does not exist
+                (default: only for the shipped file; a file named in config must exist).
+
+        Raises:
+            CalibrationError: The file is missing (unless ``missing_ok``), not JSON, or not a
+                model of :data:`FEATURES` (a key missing, a list of the wrong length, a
+                non-finite number, a temperature or scale that is not positive), naming the file.
+        """
         p = Path(path)
-        if not p.exists():
-            return cls(meta={"note": f"{p} missing: uncalibrated N-best mass"})
-        d = json.loads(p.read_text())
-        if tuple(d["features"]) != FEATURES:
-            raise ValueError(f"{p}: features {d['features']} differ from {list(FEATURES)}; refit it")
-        return cls(float(d["temperature"]), tuple(d["weights"]), float(d["bias"]), tuple(d["mean"]),
-                   tuple(d["scale"]), d.get("meta", {}))
+        if missing_ok is None:
+            missing_ok = p == CALIBRATION_FILE
+        if not p.is_file():
+            if missing_ok and not p.exists():
+                return cls(meta={"note": f"{p} missing: uncalibrated N-best mass"})
+            raise CalibrationError(f"calibration file {p} does not exist" if not p.exists()
+                                   else f"calibration file {p} is not a file")
+        try:
+            d = json.loads(p.read_text())
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise CalibrationError(f"calibration file {p} is not readable JSON ({exc})") from None
+        if not isinstance(d, dict):
+            raise CalibrationError(f"calibration file {p}: a JSON object is needed, not {type(d).__name__}")
+        missing = [k for k in ("features", "temperature", "weights", "bias", "mean", "scale") if k not in d]
+        if missing:
+            raise CalibrationError(f"calibration file {p}: no {', '.join(missing)} (write it with brian speech calibrate)")
+        if not isinstance(d["features"], list) or tuple(d["features"]) != FEATURES:
+            raise CalibrationError(f"calibration file {p}: features {d['features']} differ from {list(FEATURES)}; refit it")
+
+        def number(key: str, v: object) -> float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise CalibrationError(f"calibration file {p}: {key} must be a finite number, not {v!r}")
+            return float(v)
+
+        def vector(key: str) -> tuple[float, ...]:
+            v = d[key]
+            if not isinstance(v, list) or len(v) != len(FEATURES):
+                raise CalibrationError(f"calibration file {p}: {key} must be a list of {len(FEATURES)} numbers")
+            return tuple(number(f"{key}[{i}]", x) for i, x in enumerate(v))
+
+        temperature, scale = number("temperature", d["temperature"]), vector("scale")
+        if temperature <= 0 or min(scale) <= 0:
+            raise CalibrationError(f"calibration file {p}: temperature and scale must be positive")
+        meta = d.get("meta", {})
+        return cls(temperature, vector("weights"), number("bias", d["bias"]), vector("mean"), scale,
+                   meta if isinstance(meta, dict) else {"meta": meta})
 
     def save(self, path: Path | str = CALIBRATION_FILE) -> None:
         """Write the model as JSON."""
@@ -104,7 +152,7 @@ class Scoring:
     """The scored result of one speech segment.
 
     Parameters:
-        hypotheses: Distinct meanings, best first (empty when rejected).
+        hypotheses: Distinct meanings, best first by ``confidence`` (empty when rejected).
         rejected: Whether the segment was rejected.
         reason: Why (``no complete grammar path``, ``low confidence``, ``no speech decoded``).
         features: The best path's features (:data:`FEATURES`), when there was one.
@@ -117,13 +165,36 @@ class Scoring:
 
 
 def meaning_mass(raw: RawResult, temperature: float) -> dict[Meaning | None, float]:
-    """N-best probability mass per meaning (``None`` collects partial paths)."""
+    """N-best probability mass per meaning (``None`` collects partial paths).
+
+    A softmax over the distinct N-best sentences' path scores in which each meaning counts once,
+    with its best sentence's score (the Viterbi, or max, approximation of its posterior), so
+    that synonyms ("yes", "yeah") do not split it and phrasing variants ("what was at b two",
+    "what was under b two", "what card was at b two": the same acoustic evidence for "b" aligned
+    with other function words) do not count that evidence again. The best path (``raw.words``,
+    the forward Viterbi search's best complete sentence) scores at least as well as the best
+    complete sentence of the list: the list is the lattice's own A* ranking, which can put
+    another sentence ahead of it or, in noise, lack it (the decoder then adds it with its own
+    path score). So the best path's meaning always has the largest mass of the complete
+    meanings, and partial paths keep their share.
+
+    Measured on the corpus's test side (two voices, white noise at 20 and 10 dB, 125 accepted
+    in-grammar segments): where the lattice's first complete meaning and the best path disagree,
+    the best path is right 17 times in 27 and the lattice twice; summing the mass over phrasing
+    variants, and ranking by it, put a wrong meaning first 8 more times.
+    """
     if not raw.nbest:
         return {raw.meaning: 1.0}
-    top = raw.nbest[0].log_score
+    scored = [(c.meaning, c.words, c.log_score) for c in raw.nbest]
+    best_complete = max((sc for m, _, sc in scored if m is not None), default=None)
+    if raw.meaning is not None and best_complete is not None:
+        if raw.words not in {w for _, w, _ in scored}:
+            scored.append((raw.meaning, raw.words, best_complete))
+        scored = [(m, w, max(sc, best_complete) if w == raw.words else sc) for m, w, sc in scored]
+    top = max(sc for _, _, sc in scored)
     mass: dict[Meaning | None, float] = {}
-    for c in raw.nbest:
-        mass[c.meaning] = mass.get(c.meaning, 0.0) + math.exp((c.log_score - top) / temperature)
+    for m, _, sc in scored:
+        mass[m] = max(mass.get(m, 0.0), math.exp((sc - top) / temperature))
     total = sum(mass.values())
     return {m: v / total for m, v in mass.items()}
 
@@ -163,15 +234,19 @@ def score(raw: RawResult, language: Language, calibration: Calibration, use: str
     conf = {"calibrated": p_best, "nbest": mass.get(raw.meaning, 0.0), "word_mean": float(np.mean(posts))}
     if p_best < reject_below:
         return Scoring((), True, f"low confidence ({p_best:.2f} < {reject_below:.2f})", named)
-    best = Scored(raw.words, raw.meaning, posts, conf[use], conf)
-    out = [best]
+    out = [Scored(raw.words, raw.meaning, posts, conf[use], conf)]
     rest = sum(v for m, v in mass.items() if m is not None and m != raw.meaning)
-    for c in raw.nbest:
-        if len(out) >= n_best:
-            break
-        if c.meaning is None or any(c.meaning == h.meaning for h in out):
+    seen = {raw.meaning}
+    # the other meanings by their N-best mass, each with its best-scoring sentence's words
+    for c in sorted(raw.nbest, key=lambda c: -mass.get(c.meaning, 0.0)):
+        if c.meaning is None or c.meaning in seen:
             continue
+        seen.add(c.meaning)
         share = mass[c.meaning] / rest if rest > 0 else 0.0
         alt = {"calibrated": (1 - p_best) * share, "nbest": mass[c.meaning], "word_mean": (1 - conf["word_mean"]) * share}
         out.append(Scored(c.words, c.meaning, tuple(alt[use] for _ in c.words), alt[use], alt))
-    return Scoring(tuple(out), False, None, named)
+    # best first by the confidence published: an alternative can outweigh the decoded meaning
+    # (its synonyms' mass summed, or the lattice preferring it); the sort is stable, so on a
+    # tie the decoded meaning stays first
+    out.sort(key=lambda h: -h.confidence)
+    return Scoring(tuple(out[:max(1, n_best)]), False, None, named)

@@ -9,6 +9,7 @@ their path scores; turning those into confidences is :mod:`services.speech.confi
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,6 +22,10 @@ FRAME_RATE = 100
 
 class DecoderError(RuntimeError):
     """The decoder cannot be built (a word missing from the dictionary, a bad grammar)."""
+
+
+class DecoderOptionError(DecoderError):
+    """A pocketsphinx option (``speech.decoder``) that does not exist or has a bad value."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +89,11 @@ def _base(word: str) -> str:
     return word.split("(", 1)[0]
 
 
+def _log_score(score: float) -> float:
+    """Natural log of a pocketsphinx path score (``Hypothesis.score``, linear in the binding)."""
+    return math.log(max(float(score), 1e-300))
+
+
 class GrammarDecoder:
     """A pocketsphinx decoder searching the language's JSGF grammar.
 
@@ -113,7 +123,17 @@ class GrammarDecoder:
         self.nbest_distinct = nbest_distinct
         # a fixed dither seed: the same audio decodes the same in every process
         config = {"lm": None, "dither": True, "seed": 1, "loglevel": "FATAL", **ps_config}
-        self._ps = Decoder(**config)
+        try:
+            self._ps = Decoder(**config)
+        except KeyError as exc:
+            # pocketsphinx says "Unknown key b'bema'"
+            said = str(exc.args[0] if exc.args else exc)
+            m = re.search(r"b?'([^']*)'", said)
+            raise DecoderOptionError(f"speech.decoder: pocketsphinx has no option {m.group(1) if m else said!r} "
+                                     f"(given: {sorted(ps_config)})") from None
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise DecoderOptionError(f"speech.decoder: pocketsphinx refused the options "
+                                     f"{ {k: ps_config[k] for k in sorted(ps_config)} } ({exc})") from None
         for word, phones in (pronunciations or {}).items():
             self._ps.add_word(word, phones, False)
         missing = sorted(w for w in language.vocabulary() if self._ps.lookup_word(w) is None)
@@ -184,9 +204,18 @@ class GrammarDecoder:
             for s in self._ps.seg() if not _is_filler(s.word)
         )
         words = tuple(s.word for s in segs)
-        return RawResult(words, self.language.parse(words) if words else None, segs, self._nbest(), n_frames)
+        return RawResult(words, self.language.parse(words) if words else None, segs,
+                         self._nbest(words, _log_score(hyp.score)), n_frames)
 
-    def _nbest(self) -> tuple[Candidate, ...]:
+    def _nbest(self, viterbi: tuple[str, ...] = (), viterbi_score: float = -math.inf) -> tuple[Candidate, ...]:
+        """The lattice's distinct N-best sentences, plus the Viterbi sentence if they lack it.
+
+        With ``bestpath`` off the result's words are the forward Viterbi path, but the N-best list
+        is an A* search of the word lattice, which ranks paths its own way: the Viterbi sentence
+        may be missing from the first ``nbest_paths`` (white noise at 10 dB: a quarter of
+        segments). Then it is added with its own path score, so its meaning has its share of the
+        N-best mass instead of none.
+        """
         best: dict[tuple[str, ...], float] = {}
         for i, entry in enumerate(self._ps.nbest() or ()):
             if i >= self.nbest_paths or len(best) >= self.nbest_distinct:
@@ -196,8 +225,10 @@ class GrammarDecoder:
             words = tuple(_base(w) for w in entry.hypstr.split() if not _is_filler(w))
             if not words:
                 continue
-            score = math.log(max(entry.score, 1e-300))
+            score = _log_score(entry.score)
             if score > best.get(words, -math.inf):
                 best[words] = score
+        if viterbi and viterbi not in best and viterbi_score > -math.inf:
+            best[viterbi] = viterbi_score
         ranked = sorted(best.items(), key=lambda kv: -kv[1])
         return tuple(Candidate(w, self.language.parse(w), s) for w, s in ranked)

@@ -12,11 +12,12 @@ from typing import Any
 
 import numpy as np
 
+from common.config import ConfigError
 from common.messages.speech import Hypothesis
 from services.speech.audio import RATE, Audio
-from services.speech.confidence import CALIBRATION_FILE, Calibration, Scoring, score
+from services.speech.confidence import CALIBRATION_FILE, Calibration, CalibrationError, Scoring, score
 from services.speech.config import SpeechSettings
-from services.speech.decoder import GrammarDecoder
+from services.speech.decoder import DecoderOptionError, GrammarDecoder
 from services.speech.language import Language
 from services.speech.streaming import EndpointSettings, Segment, StreamingRecognizer
 
@@ -72,21 +73,38 @@ class Pipeline:
         Raises:
             services.speech.decoder.DecoderError: A deck word has no pronunciation.
             services.speech.patterns.PatternError: The language file is wrong.
-            ValueError: The calibration file does not fit the features.
+            common.config.ConfigError: A bad ``speech.decoder`` option, or a calibration file
+                that is missing (when ``speech.calibration`` names one) or malformed; the
+                message names the setting and the file.
         """
         self.settings = settings
         self.language = Language.load(deck or settings.deck)
         self.decoder = self._decoder(self.language)
-        self.calibration = calibration or Calibration.load(settings.calibration or CALIBRATION_FILE)
+        self.calibration = calibration or self._calibration(settings)
         e = settings.endpointing
         self.endpointing = EndpointSettings(e.vad_mode, e.start_window_s, e.start_ratio, e.end_window_s, e.end_ratio,
                                             e.early_end_s, e.max_speech_s)
+
+    @staticmethod
+    def _calibration(settings: SpeechSettings) -> Calibration:
+        if settings.calibration is not None:
+            try:
+                return Calibration.load(settings.calibration, missing_ok=False)
+            except CalibrationError as exc:
+                raise ConfigError(f"speech.calibration: {exc}") from None
+        try:
+            return Calibration.load(CALIBRATION_FILE)
+        except CalibrationError as exc:
+            raise ConfigError(f"the shipped calibration: {exc}; refit it with brian speech calibrate") from None
 
     def _decoder(self, language: Language) -> GrammarDecoder:
         # bestpath off: the forward Viterbi path always ends in the grammar; the lattice's best
         # path (the N-best's first) may be partial, which the N-best mass feature sees
         options = {**self.settings.decoder, "bestpath": False}
-        return GrammarDecoder(language, pronunciations=self.settings.pronunciations, **options)
+        try:
+            return GrammarDecoder(language, pronunciations=self.settings.pronunciations, **options)
+        except DecoderOptionError as exc:
+            raise ConfigError(str(exc)) from None
 
     def set_deck(self, deck: Sequence[str]) -> bool:
         """Switch the grammar to another deck's card names; True if it changed."""

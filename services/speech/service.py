@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import random
 
 from common import topics
@@ -10,6 +11,8 @@ from common.messages.speech import Utterance
 from common.service import Service
 from services.speech.config import SpeechConfig
 from services.speech.recognizers import RECOGNIZERS
+
+log = logging.getLogger(__name__)
 
 
 class SpeechService(Service):
@@ -28,6 +31,10 @@ class SpeechService(Service):
         rng = random.Random(self.config.common.seed * 7919 + 2)
         cls = RECOGNIZERS.load(self.settings.recognizer)
         self.recognizer = cls(self, self.settings, rng, self.clock, self._publish)
+        self.source_ignored = self.settings.recognizer == "sim" and self.settings.source != "sim"
+        if self.source_ignored:
+            log.warning("speech.source %r is ignored: the sim recognizer hears no audio (the source "
+                        "applies to speech.recognizer pocketsphinx)", self.settings.source)
 
     def backends(self) -> dict[str, str]:
         """The recogniser in use (and its audio source)."""
@@ -49,7 +56,11 @@ class SpeechService(Service):
     def status_notes(self) -> list[str]:
         """The recogniser's remarks (latency, source state)."""
         notes = getattr(self.recognizer, "notes", None)
-        return notes() if notes is not None else []
+        out = notes() if notes is not None else []
+        if self.source_ignored:
+            out.insert(0, f"speech.source {self.settings.source!r} ignored: it applies only to the "
+                          f"pocketsphinx recognizer (speech.recognizer is sim)")
+        return out
 
     def _publish(self, utt: Utterance) -> None:
         self.counters["utterances"] += 1

@@ -78,6 +78,8 @@ class SphinxRecognizer:
         self._emit = emit
         try:
             self.pipeline = Pipeline(settings)
+        except ConfigError:
+            raise
         except (DecoderError, PatternError, ValueError) as exc:
             raise ConfigError(f"speech: {exc}") from None
         self._queue: queue.SimpleQueue[Chunk | _SetDeck | None] = queue.SimpleQueue()

@@ -4,7 +4,10 @@ Needs Debian ``libportaudio2``. The device is chosen by index or by (part of its
 (``speech.microphone.device``; ``python -m sounddevice`` lists devices). Capture is tried at
 16 kHz and, if the device refuses, at its default rate with resampling. Blocks arrive on
 PortAudio's thread and are only queued there. A device that is missing or fails is reported in
-status and retried every few seconds, so plugging a USB microphone in later works.
+status and retried every few seconds, so plugging a USB microphone in later works. A stream that
+stops during capture (the device unplugged: PortAudio ends the stream, or simply stops calling
+back) is noticed by a watchdog (the stream's finished callback, ``stream.active`` false, or no
+block for ``STALL_S``), reported, closed and reopened on the same retry schedule.
 
 The microphone's audio is real time whatever the time scale (a person talks at 1x).
 """
@@ -25,6 +28,17 @@ from services.speech.sources.base import AudioHost, AudioSource, Chunk, Stream
 
 log = logging.getLogger(__name__)
 RETRY_S = 5.0
+"""Seconds between attempts to open a missing or failed device."""
+WATCH_S = 1.0
+"""Seconds between checks that the open stream still delivers audio."""
+STALL_S = 2.0
+"""A stream that delivered no block for this long has stopped (blocks come every ``block_s``)."""
+
+
+def _thread_timer(delay: float, fn: Any) -> threading.Timer:
+    t = threading.Timer(delay, fn)
+    t.daemon = True
+    return t
 
 
 def load_sounddevice() -> Any:
@@ -71,12 +85,16 @@ class MicrophoneSource(AudioSource):
 
     name = "microphone"
 
-    def __init__(self, host: AudioHost, settings: SpeechSettings, seed: int = 0, sd: Any = None) -> None:
+    def __init__(self, host: AudioHost, settings: SpeechSettings, seed: int = 0, sd: Any = None,
+                 timer: Any = None, monotonic: Any = None) -> None:
         """Args:
         host: The recogniser.
         settings: Speech settings (``microphone``).
         seed: Unused.
         sd: The ``sounddevice`` module (a fake in tests); imported when None.
+        timer: Makes a timer, ``timer(delay_s, fn)`` with ``start()`` and ``cancel()``
+            (default: a daemon ``threading.Timer``; tests run them by hand).
+        monotonic: The clock of the stall check (default ``time.monotonic``).
 
         Raises:
             ConfigError: sounddevice or PortAudio is missing.
@@ -84,17 +102,24 @@ class MicrophoneSource(AudioSource):
         super().__init__(host, settings, seed)
         self.mic = settings.microphone
         self._sd = sd or load_sounddevice()
+        self._timer = timer or _thread_timer
+        self._monotonic = monotonic or time.monotonic
         self._stream: Any = None
         self._audio: Stream | None = None
         self._resampler: Resampler | None = None
         self._lock = threading.Lock()
         self._closed = False
-        self._retry: threading.Timer | None = None
+        self._retry: Any = None
+        self._watch: Any = None
+        self._finished = False
+        self._generation = 0
+        self._last_block = 0.0
         self.device_name: str | None = None
         self.rate: int | None = None
         self.problem: str | None = None
         self.overflows = 0
         self.blocks = 0
+        self.lost = 0
 
     @property
     def hears_robot(self) -> bool:
@@ -114,12 +139,23 @@ class MicrophoneSource(AudioSource):
         with self._lock:
             if self._closed:
                 return
-            self._retry = threading.Timer(RETRY_S, self.start)
-            self._retry.daemon = True
+            self._retry = self._timer(RETRY_S, self.start)
             self._retry.start()
+
+    def _schedule_watch(self, delay: float | None = None) -> None:
+        with self._lock:
+            if self._closed or self._stream is None:
+                return
+            if self._watch is not None:
+                self._watch.cancel()
+            self._watch = self._timer(WATCH_S if delay is None else delay, self._check)
+            self._watch.start()
 
     def _open(self) -> None:
         index, name = find_device(self._sd, self.mic.device)
+        with self._lock:
+            self._generation += 1
+            generation = self._generation
         rates = [self.mic.samplerate] if self.mic.samplerate else [RATE, None]
         last: Exception | None = None
         for rate in rates:
@@ -128,7 +164,8 @@ class MicrophoneSource(AudioSource):
             try:
                 stream = self._sd.InputStream(device=index, samplerate=rate, channels=self.mic.channels,
                                               dtype="float32", blocksize=max(1, int(self.mic.block_s * rate)),
-                                              callback=self._callback)
+                                              callback=self._callback,
+                                              finished_callback=lambda g=generation: self._on_finished(g))
                 break
             except Exception as exc:  # noqa: BLE001 - PortAudio refuses the rate: try the next
                 last = exc
@@ -141,9 +178,66 @@ class MicrophoneSource(AudioSource):
             self._resampler = Resampler(rate, RATE) if rate != RATE else None
             self._audio = Stream.new(time.time_ns(), 1.0, f"microphone:{name}", device=name)
             self._stream = stream
+            self._finished = False
+            self._last_block = self._monotonic()
             self.device_name, self.rate, self.problem = name, rate, None
-        stream.start()
+        try:
+            stream.start()
+        except Exception as exc:  # noqa: BLE001 - a busy device: close what was opened, retry
+            self._detach(stream)
+            raise RuntimeError(f"cannot start {name!r}: {exc}") from None
         log.info("microphone: capturing from %r at %d Hz", name, rate)
+        self._schedule_watch()
+
+    def _detach(self, stream: Any) -> bool:
+        """Close ``stream`` and end its audio stream, if it is still the one in use."""
+        with self._lock:
+            if stream is not self._stream:
+                return False
+            self._stream = None
+            audio, self._audio = self._audio, None
+        try:
+            stream.stop()
+        except Exception:  # noqa: BLE001 - stopping a vanished device: close it anyway
+            log.debug("microphone: stop failed", exc_info=True)
+        try:
+            stream.close()
+        except Exception:  # noqa: BLE001 - closing a vanished device must not fail the source
+            log.exception("microphone: closing failed")
+        if audio is not None:
+            self.host.submit(Chunk(audio, None, end=True))
+        return True
+
+    def _on_finished(self, generation: int) -> None:
+        # PortAudio's thread, after the stream ended (a device unplugged, or our own close):
+        # the watchdog decides at once on another thread (closing a stream from its own
+        # callback can deadlock PortAudio); a finish of an earlier stream is ignored
+        with self._lock:
+            if generation != self._generation:
+                return
+            self._finished = True
+        self._schedule_watch(0.0)
+
+    def _check(self) -> None:
+        """The watchdog: a stream that ended or stalled is reported, closed and retried."""
+        with self._lock:
+            stream = self._stream
+            if self._closed or stream is None:
+                return
+            quiet = self._monotonic() - self._last_block
+        if self._finished or not getattr(stream, "active", True):
+            why = "the stream stopped (device unplugged?)"
+        elif quiet > STALL_S:
+            why = f"no audio for {quiet:.1f} s (device unplugged?)"
+        else:
+            self._schedule_watch()
+            return
+        if not self._detach(stream):
+            return
+        self.lost += 1
+        self.problem = f"{self.device_name!r}: {why}"
+        log.warning("microphone: %s; closed, retrying every %.0f s", self.problem, RETRY_S)
+        self._schedule_retry()
 
     def _callback(self, indata: np.ndarray, frames: int, time_info: Any, status: Any) -> None:
         if status:
@@ -153,6 +247,7 @@ class MicrophoneSource(AudioSource):
         if self._resampler is not None:
             mono = self._resampler.process(mono)
         self.blocks += 1
+        self._last_block = self._monotonic()
         if self._audio is not None:
             self.host.submit(Chunk(self._audio, mono.copy()))
 
@@ -160,20 +255,17 @@ class MicrophoneSource(AudioSource):
         """Stop capturing."""
         with self._lock:
             self._closed = True
-            if self._retry is not None:
-                self._retry.cancel()
-            stream, self._stream = self._stream, None
+            for t in (self._retry, self._watch):
+                if t is not None:
+                    t.cancel()
+            stream = self._stream
         if stream is not None:
-            try:
-                stream.stop()
-                stream.close()
-            except Exception:  # noqa: BLE001 - closing a vanished device must not fail the stop
-                log.exception("microphone: closing failed")
-        if self._audio is not None:
-            self.host.submit(Chunk(self._audio, None, end=True))
+            self._detach(stream)
 
     def notes(self) -> list[str]:
         """The device in use, or why there is none."""
+        lost = f", lost {self.lost} times" if self.lost else ""
         if self.problem:
-            return [f"microphone: {self.problem} (retrying every {RETRY_S:.0f} s)"]
-        return [f"microphone: {self.device_name!r} at {self.rate} Hz, {self.blocks} blocks, {self.overflows} overflows"]
+            return [f"microphone: {self.problem} (retrying every {RETRY_S:.0f} s{lost})"]
+        return [f"microphone: {self.device_name!r} at {self.rate} Hz, {self.blocks} blocks, "
+                f"{self.overflows} overflows{lost}"]

@@ -9,12 +9,11 @@ Each file is read on the recogniser's thread; one that is not audio is reported 
 from __future__ import annotations
 
 import time
-import wave
 
 import numpy as np
 
 from common.config import ConfigError
-from services.speech.audio import RATE, read_wav
+from services.speech.audio import RATE, AudioError, parse_wav, read_wav
 from services.speech.config import SpeechSettings
 from services.speech.sources.base import AudioHost, AudioSource, Chunk, Stream
 
@@ -48,10 +47,16 @@ class WavSource(AudioSource):
         t_ns = time.time_ns() + int(self.settings.wav.start_after_s / scale * 1e9)
         for path in self.files:
             try:
-                with wave.open(str(path)) as w:
-                    seconds = w.getnframes() / max(1, w.getframerate())
-            except (wave.Error, EOFError, OSError) as exc:
-                self.host.source_error("not_audio", f"{path}: not a PCM WAV file ({exc})")
+                raw = path.read_bytes()
+                if not raw:
+                    raise AudioError("empty", "the file is empty (0 bytes)")
+                rate, channels, width, data = parse_wav(raw)
+                seconds = len(data) // (channels * width) / rate
+            except AudioError as exc:
+                self.host.source_error(exc.code, f"{path}: {exc}")
+                continue
+            except OSError as exc:
+                self.host.source_error("not_audio", f"{path}: cannot be read ({exc})")
                 continue
             gap = np.zeros(int(self.settings.wav.gap_s * RATE), np.float32)
             stream = Stream.new(t_ns, scale, file=str(path))

@@ -21,21 +21,35 @@ from services.speech.sources.microphone import MicrophoneSource, find_device, lo
 
 class FakeInputStream:
     def __init__(self, sd: FakeSoundDevice, device: int, samplerate: int, channels: int, dtype: str,
-                 blocksize: int, callback) -> None:  # noqa: ANN001
+                 blocksize: int, callback, finished_callback=None) -> None:  # noqa: ANN001
         if samplerate not in sd.rates:
             raise RuntimeError(f"Invalid sample rate {samplerate}")
         self.sd, self.samplerate, self.channels, self.blocksize, self.callback = sd, samplerate, channels, blocksize, callback
+        self.finished_callback = finished_callback
         self.started = self.closed = False
         sd.opened.append(self)
 
+    @property
+    def active(self) -> bool:  # sounddevice's Stream.active
+        return self.started and not self.closed
+
     def start(self) -> None:
+        if self.sd.start_fails:
+            self.sd.start_fails -= 1
+            raise RuntimeError("Device unavailable [PaErrorCode -9985]")
         self.started = True
 
     def stop(self) -> None:
-        pass
+        self.started = False
 
     def close(self) -> None:
         self.closed = True
+
+    def unplug(self) -> None:
+        """What PortAudio does when the device goes: the stream ends, the finished callback runs."""
+        self.started = False
+        if self.finished_callback is not None:
+            self.finished_callback()
 
     def push(self, seconds: float, hz: float = 300.0) -> None:
         n = int(seconds * self.samplerate)
@@ -58,6 +72,7 @@ class FakeSoundDevice:
         ]
         self.default = type("Default", (), {"device": [0, 1]})()
         self.opened: list[FakeInputStream] = []
+        self.start_fails = 0
 
     def query_devices(self, index: int | None = None):  # noqa: ANN201
         return self._devices if index is None else self._devices[index]
@@ -75,6 +90,44 @@ class Host:
 
     def submit(self, chunk: Chunk) -> None:
         self.chunks.append(chunk)
+
+
+class Timers:
+    """Timers run by hand, and a clock moved by hand: no sleeps, no threads."""
+
+    def __init__(self) -> None:
+        self.pending: list[tuple[float, object]] = []
+        self.now = 100.0
+
+    def __call__(self, delay: float, fn):  # noqa: ANN001, ANN204
+        timers = self
+
+        class _T:
+            def start(self) -> None:
+                timers.pending.append((delay, self))
+
+            def cancel(self) -> None:
+                timers.pending = [(d, t) for d, t in timers.pending if t is not self]
+
+            def run(self) -> None:
+                fn()
+
+        return _T()
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def delays(self) -> list[float]:
+        return [d for d, _ in self.pending]
+
+    def run(self, delay: float) -> None:
+        """Run the (first) pending timer of this delay."""
+        for d, t in self.pending:
+            if d == delay:
+                self.pending.remove((d, t))
+                t.run()
+                return
+        raise AssertionError(f"no timer of {delay} s pending: {self.delays()}")
 
 
 def settings(**mic) -> SpeechSettings:
@@ -155,3 +208,81 @@ def test_a_real_microphone_delivers_audio() -> None:
 
 def test_a_microphone_hears_the_robot_so_the_own_voice_gate_is_on_by_default() -> None:
     assert MicrophoneSource(Host(), settings(), sd=FakeSoundDevice()).hears_robot
+
+
+def _source(sd: FakeSoundDevice, host: Host) -> tuple[MicrophoneSource, Timers]:
+    from services.speech.sources import microphone as m
+
+    timers = Timers()
+    src = MicrophoneSource(host, settings(), sd=sd, timer=timers, monotonic=timers.monotonic)
+    assert (m.RETRY_S, m.WATCH_S, m.STALL_S) == (5.0, 1.0, 2.0)
+    return src, timers
+
+
+def test_a_microphone_unplugged_during_capture_is_reported_closed_and_retried() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    first = sd.opened[0]
+    first.push(0.3)
+    timers.run(1.0)  # the watchdog: blocks arrive, all is well
+    assert src.problem is None and timers.delays() == [1.0]
+    devices, sd._devices = sd._devices, []
+    first.unplug()  # PortAudio ends the stream: the finished callback asks for a check now
+    timers.run(0.0)
+    assert first.closed and "stream stopped" in src.notes()[0] and "retrying every 5 s" in src.notes()[0]
+    assert host.chunks[-1].end and host.chunks[-1].stream is host.chunks[0].stream
+    assert timers.delays() == [5.0]
+    timers.run(5.0)  # still unplugged: the retry says so and retries again
+    assert "no audio input device" in src.notes()[0] and len(sd.opened) == 1 and timers.delays() == [5.0]
+    sd._devices = devices  # plugged in again
+    timers.run(5.0)
+    second = sd.opened[-1]
+    assert second is not first and second.started and src.problem is None
+    second.push(0.1)
+    new = [c for c in host.chunks if c.samples is not None and c.stream is not host.chunks[0].stream]
+    assert new and "lost 1 times" in src.notes()[0]
+    src.close()
+    assert second.closed and timers.pending == []
+
+
+def test_a_stream_that_stops_calling_back_is_noticed_by_the_watchdog() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    sd.opened[0].push(0.1)
+    timers.now += 1.5
+    timers.run(1.0)
+    assert src.problem is None
+    timers.now += 1.0  # 2.5 s without a block: PortAudio went quiet, the stream still "active"
+    timers.run(1.0)
+    assert sd.opened[0].closed and "no audio for 2.5 s" in src.notes()[0] and timers.delays() == [5.0]
+    src.close()
+
+
+def test_a_late_finish_of_a_closed_stream_does_not_touch_the_new_one() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    first = sd.opened[0]
+    first.unplug()
+    timers.run(0.0)
+    timers.run(5.0)
+    second = sd.opened[-1]
+    first.unplug()  # the old stream's callback once more
+    for d in list(timers.delays()):
+        timers.run(d)
+    assert not second.closed and src.problem is None
+    src.close()
+
+
+def test_a_stream_that_fails_to_start_is_closed_before_the_retry() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    sd.start_fails = 1
+    src, timers = _source(sd, host)
+    src.start()
+    assert sd.opened[0].closed and "Device unavailable" in src.notes()[0] and timers.delays() == [5.0]
+    timers.run(5.0)
+    assert len(sd.opened) == 2 and sd.opened[1].started and not sd.opened[1].closed and src.problem is None
+    src.close()
+    assert all(s.closed for s in sd.opened)

@@ -8,7 +8,7 @@ import pytest
 from services.speech.audio import RATE, speech_bounds
 from services.speech.config import EndpointingSettings, SpeechSettings
 from services.speech.decoder import DecoderError, GrammarDecoder
-from services.speech.language import Language, Meaning
+from services.speech.language import Language, Meaning, default_language
 from services.speech.noise import mix, pad, seeded, white
 from services.speech.pipeline import Pipeline
 from services.speech.tts import Synthesiser, Voice
@@ -137,3 +137,100 @@ def test_a_fresh_channel_makes_a_result_independent_of_what_came_before(synth, p
     # continuing the channel keeps what the decoder learnt of it (its cepstral mean)
     pipeline.recognise(other)
     assert pipeline.recognise(audio, fresh_channel=False)[0].scoring.features != first
+
+
+class _FakeHyp:
+    def __init__(self, hypstr: str, score: float) -> None:
+        self.hypstr, self.score, self.prob = hypstr, score, 1.0
+
+
+class _FakeSeg:
+    def __init__(self, word: str, start: int) -> None:
+        self.word, self.prob, self.start_frame, self.end_frame, self.ascore = word, 0.9, start, start + 19, 0.5
+
+
+class _FakePs:
+    """What pocketsphinx returns after an utterance: the Viterbi path and the lattice's N-best."""
+
+    def __init__(self, viterbi: str, score: float, nbest: list[tuple[str, float]]) -> None:
+        self._hyp, self._nbest = _FakeHyp(viterbi, score), [_FakeHyp(w, s) for w, s in nbest]
+
+    def n_frames(self) -> int:
+        return 100
+
+    def hyp(self) -> _FakeHyp:
+        return self._hyp
+
+    def seg(self) -> list[_FakeSeg]:
+        return [_FakeSeg(w, 20 * i) for i, w in enumerate(self._hyp.hypstr.split())]
+
+    def nbest(self) -> list[_FakeHyp]:
+        return self._nbest
+
+
+def _decoder_with(ps: _FakePs) -> GrammarDecoder:
+    d = object.__new__(GrammarDecoder)
+    d.language, d.nbest_paths, d.nbest_distinct, d._ps = default_language(), 200, 10, ps
+    return d
+
+
+def test_the_viterbi_sentence_missing_from_the_lattice_nbest_is_added_with_its_own_score() -> None:
+    import math
+
+    from services.speech.confidence import Calibration, score
+
+    # with bestpath off the words are the forward Viterbi path; the lattice's A* N-best can lack it
+    ps = _FakePs("where is the other bell", 0.60, [("where is the other", 0.62), ("where is the other fish", 0.605)])
+    r = _decoder_with(ps)._result()
+    assert r.words == ("where", "is", "the", "other", "bell")
+    by_words = {c.words: c.log_score for c in r.nbest}
+    assert by_words[r.words] == pytest.approx(math.log(0.60))
+    assert [c.log_score for c in r.nbest] == sorted((c.log_score for c in r.nbest), reverse=True)
+    s = score(r, default_language(), Calibration(temperature=0.02), use="nbest", reject_below=0.0)
+    bell = next(h for h in s.hypotheses if h.meaning == r.meaning)
+    assert bell.confidences["nbest"] > 0.0
+    confs = [h.confidence for h in s.hypotheses]
+    assert confs == sorted(confs, reverse=True)
+
+
+def test_a_viterbi_sentence_the_nbest_has_keeps_the_lattice_score() -> None:
+    import math
+
+    ps = _FakePs("yes", 0.70, [("yes", 0.72), ("yeah", 0.71)])
+    r = _decoder_with(ps)._result()
+    assert [(c.words, round(c.log_score, 6)) for c in r.nbest] == [(("yes",), round(math.log(0.72), 6)),
+                                                                    (("yeah",), round(math.log(0.71), 6))]
+
+
+@pytest.mark.parametrize(("decoder", "says"), [
+    ({"bema": 1e-60}, "speech.decoder: pocketsphinx has no option 'bema'"),
+    ({"bogus_option": 1}, "speech.decoder: pocketsphinx has no option 'bogus_option'"),
+    ({"beam": "abc"}, "speech.decoder: pocketsphinx refused"),
+])
+def test_a_bad_decoder_option_is_a_config_error_naming_the_setting(decoder: dict, says: str) -> None:
+    from common.config import ConfigError
+
+    with pytest.raises(ConfigError, match=says):
+        Pipeline(SpeechSettings(decoder=decoder))
+
+
+def test_a_configured_calibration_file_must_exist_and_be_a_model(tmp_path) -> None:
+    from common.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"speech.calibration: .*typo.json does not exist"):
+        Pipeline(SpeechSettings(calibration=tmp_path / "typo.json"))
+    (tmp_path / "empty.json").write_text("{}")
+    with pytest.raises(ConfigError, match=r"speech.calibration: .*empty.json: no features"):
+        Pipeline(SpeechSettings(calibration=tmp_path / "empty.json"))
+
+
+def test_a_bad_decoder_option_through_the_environment_fails_the_service_configure(monkeypatch) -> None:
+    from common.config import ConfigError
+    from services.speech.config import SpeechConfig
+
+    monkeypatch.setenv("BRIAN_SPEECH__RECOGNIZER", "pocketsphinx")
+    monkeypatch.setenv("BRIAN_SPEECH__DECODER__BEMA", "1e-60")
+    settings = SpeechConfig().speech
+    assert "bema" in settings.decoder
+    with pytest.raises(ConfigError, match="speech.decoder: pocketsphinx has no option 'bema'"):
+        Pipeline(settings)
