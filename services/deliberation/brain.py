@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 import uuid
 from typing import TYPE_CHECKING, Any
 
@@ -275,6 +276,13 @@ class RobotBrain:
         g = self.game
         if g is None or g.phase != "playing":
             return
+        if g.clarifier.awaiting_answer and _answers(utt) and g.question_ns is not None and utt.start_ns < g.question_ns:
+            # Begun before the robot began to ask: the tail of what they were saying (a sentence
+            # split by a pause), not an answer to a question about its start.
+            self.host.counters["answers_before_question"] += 1
+            log.info("%s: a %s begun before the question was asked is not its answer", self.robot,
+                     utt.hypotheses[0].intent)
+            return
         held = self._take_held()
         if held is not None:
             self._submit(held)
@@ -315,6 +323,8 @@ class RobotBrain:
     def action(self, st: ActionStatus) -> None:
         """Temporal abstraction: the robot is free again once its behaviour has ended."""
         g = self.game
+        if g is not None and st.status == "started" and st.command_id == g.question:
+            g.question_ns = st.t_ns  # the question's audio began: answers come after it
         if g is None or st.command_id != g.busy or st.status == "started":
             return
         g.busy = None
@@ -538,6 +548,8 @@ class RobotBrain:
         self.arousal_model.robot_act(self.host.clock.world_s(), choice.behaviour)
         command_id = f"{g.game_id}-{g.interactions}"
         g.busy, g.busy_behaviour, g.busy_trigger = command_id, choice.behaviour, trigger
+        if choice.behaviour == "clarify.confirm":
+            g.question, g.question_ns = command_id, time.time_ns()  # until actuation says when it began
         policy = "fixed" if trigger in FIXED_TRIGGERS else (
             "rule" if request is not None and request.intent not in _REQUEST_ACTS else self.host.policy.name)
         self.host.publish(topics.DELIB_DECISION, Decision(
@@ -559,6 +571,11 @@ class RobotBrain:
             log.warning("%s: no end reported for %s; going on without it", self.robot, command_id)
             g.busy = None
             self._after_behaviour()
+
+
+def _answers(utt: Utterance) -> bool:
+    """Whether ``utt`` is a clear yes or no (what could answer a confirmation question)."""
+    return not utt.rejected and bool(utt.hypotheses) and utt.hypotheses[0].intent in ("yes", "no")
 
 
 def _words_of(utt: Utterance, request: Request) -> list[str]:

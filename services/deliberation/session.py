@@ -27,6 +27,8 @@ class GameSession:
     busy_trigger: str | None = None
     pending: Situation | None = None
     pending_reply: tuple[str, object] | None = None
+    question: str | None = None  # the last "did you say ...?" command
+    question_ns: int | None = None  # when it began to be said (wall ns; when decided until reported)
     idle_repeats: int = 0
     interactions: int = 0
     user_state: str = "neutral"
