@@ -5,7 +5,9 @@ pulse oximeters expose the Heart Rate service (0x180D) with the Heart Rate Measu
 characteristic (0x2A37), which notifies about once a second. This source:
 
 1. finds the monitor: by ``ble.address``, or by scanning for devices that advertise 0x180D
-   (optionally only names containing ``ble.name``) and taking the strongest signal;
+   (optionally only names containing ``ble.name``) and taking the strongest signal, once: after
+   a drop it looks for that strap's address again, not for the strongest signal (which may be
+   someone else's);
 2. connects and subscribes to 0x2A37;
 3. hands every notification, stamped with its arrival time, to the service loop, where it is
    parsed by :mod:`services.physio.hrp` (a malformed packet is counted as ``ble.malformed``
@@ -265,6 +267,7 @@ class BleSource(HeartRateSource):
         self._session_packets = 0
         self._state = "not started"
         self._rr_intervals = 0
+        self._pinned: str | None = None  # the strap a scan found (BLE thread)
         self.last_measurement: HeartRateMeasurement | None = None
         """The latest parsed notification (loop thread), with energy and RR-intervals."""
 
@@ -363,9 +366,13 @@ class BleSource(HeartRateSource):
 
     async def _find(self) -> FoundDevice | None:
         cfg = self._cfg
-        if cfg.address:
-            self._report("ble.scanning", f"looking for {cfg.address}", state=f"looking for {cfg.address}")
-            return await self._until_stopped(self._api.find(cfg.address, cfg.scan_timeout_s, cfg.adapter))
+        # Once a scan has found the person's strap, keep to it: after a drop, the strongest
+        # signal may be another person's (a carer's strap), and their heart would be read
+        # against this person's baseline. A restart of the service scans again.
+        address = cfg.address or self._pinned
+        if address:
+            self._report("ble.scanning", f"looking for {address}", state=f"looking for {address}")
+            return await self._until_stopped(self._api.find(address, cfg.scan_timeout_s, cfg.adapter))
         wanted = f"a heart-rate monitor named *{cfg.name}*" if cfg.name else "a heart-rate monitor (0x180D)"
         self._report("ble.scanning", f"scanning {cfg.scan_timeout_s:g} s for {wanted}", state=f"scanning for {wanted}")
         found = await self._until_stopped(self._api.scan(cfg.scan_timeout_s, cfg.adapter))
@@ -380,7 +387,7 @@ class BleSource(HeartRateSource):
         try:
             device = await self._find()
             if device is None:
-                what = cfg.address or "any heart-rate monitor"
+                what = cfg.address or self._pinned or "any heart-rate monitor"
                 self._report("ble.not_found", f"{what} not seen in {cfg.scan_timeout_s:g} s", warning=True,
                              state=f"not found: {what}")
                 return False
@@ -394,6 +401,7 @@ class BleSource(HeartRateSource):
             try:
                 await self._until_stopped(client.start_notify(HEART_RATE_MEASUREMENT_UUID, self._on_notify))
                 self._report("ble.connected", device.describe(), state=f"connected to {device.describe()}")
+                self._pinned = device.address
                 await self._watch(device)
             finally:
                 with suppress(Exception):

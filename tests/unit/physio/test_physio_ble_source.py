@@ -222,7 +222,9 @@ class _FakeBleakScanner:
 
     @staticmethod
     async def find_device_by_address(device_identifier: str, timeout: float = 10.0, **kwargs: Any) -> Any:
-        return None
+        # The strap is in range (the reconnection after a drop looks for it by its address).
+        return SimpleNamespace(address="C0:FF:EE:00:00:01", name="TICKR 1A2B") \
+            if device_identifier.upper() == "C0:FF:EE:00:00:01" else None
 
 
 def _bleak_api() -> BleakApi:
@@ -255,3 +257,24 @@ def test_bleak_api_calls_match_the_installed_bleak_signatures() -> None:
     inspect.signature(bleak.BleakClient.__init__).bind(
         None, "AA", disconnected_callback=lambda c: None, timeout=1.0, bluez={"adapter": "hci0"})
     inspect.signature(bleak.BleakClient.start_notify).bind(None, HEART_RATE_MEASUREMENT_UUID, lambda c, d: None)
+
+
+def test_after_a_drop_a_scanned_strap_is_reconnected_by_its_address_not_by_the_strongest_signal(
+        host, running) -> None:
+    # Two straps in range: the player's, and a carer's. Without ble.address the first scan takes
+    # the strongest; a reconnection must not move to someone else's heart mid-game.
+    from services.physio.sources.ble import FoundDevice
+
+    api = FakeBleApi(auto=False, devices=[
+        {"address": "AA:00:00:00:00:01", "name": "Polar H10 (player)", "rssi": -45},
+        {"address": "AA:00:00:00:00:02", "name": "Polar H10 (carer)", "rssi": -70},
+    ])
+    running(make(host, api, reconnect_delay_s=0.01, reconnect_max_delay_s=0.04, scan_timeout_s=0.5))
+    first = api.wait_client()
+    assert first.device.name == "Polar H10 (player)"
+    host.run_until(lambda: "ble.connected" in host.event_names())
+    api.devices = [(FoundDevice("AA:00:00:00:00:01", "Polar H10 (player)", -85), True),
+                   (FoundDevice("AA:00:00:00:00:02", "Polar H10 (carer)", -50), True)]
+    first.drop()
+    again = api.wait_client(2)
+    assert again.device.address == "AA:00:00:00:00:01"
