@@ -15,8 +15,9 @@ from rich.console import Console
 from rich.table import Table
 
 from common.config import ConfigError, ServiceConfig, load_config
-from common.topics import SERVICES, check_robot
+from common.topics import SERVICES
 from services.cli.certs import MAX_DAYS, check_names
+from services.cli.options import ConfigOpt, ProfileOpt, RobotOpt
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Brian: a socially assistive robot on Zenoh.")
 console = Console()
@@ -42,16 +43,6 @@ def _add_service_tools() -> None:
 _add_service_tools()
 
 
-def _robot_id(value: str | None) -> str | None:
-    """Typer callback: a ``--robot`` that is not a valid robot id is a usage error."""
-    if value is None:
-        return None
-    try:
-        return check_robot(value)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
-
-
 def _cert_names(value: str | None) -> str | None:
     """Typer callback: every name in a comma-separated ``--names`` must be a valid certificate name."""
     try:
@@ -62,9 +53,6 @@ def _cert_names(value: str | None) -> str | None:
     return value
 
 
-ProfileOpt = Annotated[Optional[str], typer.Option("--profile", "-p", help="deploy/<profile>.yaml (default: local)")]
-ConfigOpt = Annotated[Optional[Path], typer.Option("--config", "-c", help="A config file instead of a profile")]
-RobotOpt = Annotated[Optional[str], typer.Option(help="Robot id (default: the profile's)", callback=_robot_id)]
 
 
 def _env(profile: str | None, config: Path | None) -> dict[str, str]:

@@ -21,7 +21,7 @@ from rich.console import Console
 
 from common.config import ConfigError, ServiceConfig, load_config
 from common.security import OPERATOR
-from common.topics import check_robot
+from services.cli.options import ConfigOpt, ProfileOpt, RobotOpt
 
 game_app = typer.Typer(add_completion=False, no_args_is_help=True,
                        help="Start, stop or inspect a robot's game (operator).")
@@ -31,18 +31,6 @@ _out = Console()
 _err = Console(stderr=True, soft_wrap=True)
 
 
-def _robot_id(value: str | None) -> str | None:
-    if value is None:
-        return None
-    try:
-        return check_robot(value)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
-
-
-ProfileOpt = Annotated[Optional[str], typer.Option("--profile", "-p", help="deploy/<profile>.yaml (default: local)")]
-ConfigOpt = Annotated[Optional[Path], typer.Option("--config", "-c", help="A config file instead of a profile")]
-RobotOpt = Annotated[Optional[str], typer.Option(help="Robot id (default: the profile's)", callback=_robot_id)]
 TimeoutOpt = Annotated[float, typer.Option(min=0.1, max=60.0, help="Seconds to wait for deliberation")]
 
 

@@ -147,6 +147,30 @@ def certs(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture
+def loopback_router(certs: Path):
+    """``brian router`` (mutual TLS, the generated ACL on) on a free 127.0.0.1 port, in a thread;
+    yields the clients' network settings."""
+    import threading
+
+    from common.config import NetworkSettings, ServiceConfig, TlsSettings
+    from services.cli.ports import free_base_port
+    from services.cli.router import run_router
+
+    port = free_base_port(count=1)
+    net = NetworkSettings(layout="router", router=[f"tls/127.0.0.1:{port}"], connect_timeout_ms=1500,
+                          tls=TlsSettings(ca=certs / "ca.pem", cert=str(certs / "{name}.pem"),
+                                          key=str(certs / "{name}.key")))
+    assert "access_control" in net.for_router().extra
+    ready, stop = threading.Event(), threading.Event()
+    t = threading.Thread(target=run_router, args=(ServiceConfig(network=net), ready, stop), daemon=True)
+    t.start()
+    assert ready.wait(10)
+    yield net
+    stop.set()
+    t.join(10)
+
+
 @dataclass
 class TwoHosts:
     """The running router layout: what :func:`start_two_hosts` started and where its logs go."""

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import threading
 
-import pytest
-
 from common import topics
 from common.security import OPERATOR, TOOL
+from tests.harness.hosts import certs, loopback_router  # noqa: F401 - fixtures
 
 ROBOT = "aclr"
 PRIVATE = (topics.DELIB_GAME_Q, topics.DELIB_USERS_Q, topics.DELIB_POLICY_Q)
@@ -20,40 +19,11 @@ DENIED_WAIT_S = 1.0
 """How long a denied query is given to (not) be answered; an allowed one takes milliseconds."""
 
 
-@pytest.fixture(scope="module")
-def certs(tmp_path_factory):
-    from services.cli.certs import make_certs
-
-    out = tmp_path_factory.mktemp("certs")
-    make_certs(out)
-    return out
-
-
-@pytest.fixture
-def acl_router(certs):
-    from common.config import NetworkSettings, ServiceConfig, TlsSettings
-    from services.cli.ports import free_base_port
-    from services.cli.router import run_router
-
-    port = free_base_port(count=1)
-    net = NetworkSettings(layout="router", router=[f"tls/127.0.0.1:{port}"], connect_timeout_ms=3000,
-                          tls=TlsSettings(ca=certs / "ca.pem", cert=str(certs / "{name}.pem"),
-                                          key=str(certs / "{name}.key")))
-    assert "access_control" in net.for_router().extra
-    ready, stop = threading.Event(), threading.Event()
-    t = threading.Thread(target=run_router, args=(ServiceConfig(network=net), ready, stop), daemon=True)
-    t.start()
-    assert ready.wait(10)
-    yield net
-    stop.set()
-    t.join(10)
-
-
 def _replies(handler) -> list[bytes]:
     return [r.ok.payload.to_bytes() for r in handler if r.ok is not None]
 
 
-def test_only_the_operator_certificate_may_start_games_or_touch_peoples_data(acl_router) -> None:
+def test_only_the_operator_certificate_may_start_games_or_touch_peoples_data(loopback_router) -> None:
     import zenoh
 
     served: list[str] = []
@@ -68,11 +38,11 @@ def test_only_the_operator_certificate_may_start_games_or_touch_peoples_data(acl
     sessions = {}
     try:
         # The server is a session of its own: a session's own queryables answer it without the router.
-        server = sessions["server"] = zenoh.open(acl_router.for_service("deliberation").to_zenoh())
+        server = sessions["server"] = zenoh.open(loopback_router.for_service("deliberation").to_zenoh())
         for q in (*PRIVATE, topics.status_queryable("deliberation")):
             server.declare_queryable(q.key(ROBOT), answer, complete=True)
         for role in roles:
-            net = acl_router.for_tool(role) if role in (TOOL, OPERATOR) else acl_router.for_service(role)
+            net = loopback_router.for_tool(role) if role in (TOOL, OPERATOR) else loopback_router.for_service(role)
             sessions[role] = zenoh.open(net.to_zenoh())
         status = topics.status_queryable("deliberation").key(ROBOT)
         # Allowed first: every role reaches deliberation's status; the operator reaches each private one.

@@ -12,19 +12,11 @@ import time
 import pytest
 
 from common.security import OPERATOR, ROUTER, TOOL
+from tests.harness.hosts import certs  # noqa: F401 - fixture
 
 CONNECT_TIMEOUT_MS = 1000
 BOUND_S = 10.0
 """A refusal must come within this (the client gives up after CONNECT_TIMEOUT_MS)."""
-
-
-@pytest.fixture(scope="module")
-def certs(tmp_path_factory):
-    from services.cli.certs import make_certs
-
-    out = tmp_path_factory.mktemp("certs")
-    make_certs(out)
-    return out
 
 
 def _networks(certs, who: str, verify_name: bool = True):

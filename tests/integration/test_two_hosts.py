@@ -16,7 +16,7 @@ import time
 
 import pytest
 
-from tests.harness.hosts import certs, hosts, start_two_hosts  # noqa: F401 - fixtures
+from tests.harness.hosts import certs, hosts, loopback_router, start_two_hosts  # noqa: F401 - fixtures
 
 ROBOT = "twohost"
 RECORD = ("DELIB_GAME", "DELIB_BEHAVIOUR", "ACTUATION_ACTIONS", "VISION_EVENTS")
@@ -41,25 +41,6 @@ def test_a_whole_game_across_two_hosts_over_mutual_tls(hosts, certs, tmp_path) -
 
 
 # --- certificates and roles (loopback router) ----------------------------------------------
-
-@pytest.fixture
-def loopback_router(certs):  # noqa: F811 - the fixture imported above
-    from common.config import NetworkSettings, ServiceConfig, TlsSettings
-    from services.cli.ports import free_base_port
-    from services.cli.router import run_router
-
-    port = free_base_port(count=1)
-    net = NetworkSettings(layout="router", router=[f"tls/127.0.0.1:{port}"], connect_timeout_ms=1500,
-                          tls=TlsSettings(ca=certs / "ca.pem", cert=str(certs / "{name}.pem"),
-                                          key=str(certs / "{name}.key")))
-    ready, stop = threading.Event(), threading.Event()
-    t = threading.Thread(target=run_router, args=(ServiceConfig(network=net), ready, stop), daemon=True)
-    t.start()
-    assert ready.wait(10)
-    yield net
-    stop.set()
-    t.join(10)
-
 
 def test_a_client_without_a_valid_certificate_cannot_connect(loopback_router, tmp_path) -> None:
     import zenoh
