@@ -25,6 +25,10 @@ given beside).
    just after a hand, where the change-driven analyser has not looked yet, as a miss.
 3. **Camera rate**: one game per deck filmed live at 15 frames per world second at time scale 1,
    the rate a real webcam is analysed at: ``ms_per_frame_p50_live``.
+4. **Glare** (a lamp reflected off the table, in every trial, no shake): still boards from random
+   poses with a glare spot of strength 0.2-0.5, every cell analysed afresh: ``empty_recall`` =
+   bare-mat cells read empty, ``cards_read_empty`` = cards taken for bare mat (never wanted);
+   and games filmed at 8x under glare 0.35 (exact / played, ``pair_matched`` events missed).
 
 The last line printed is one JSON object with every figure.
 """
@@ -209,6 +213,50 @@ def still_trials(deck: Deck, db: KeypointDB, n: int, seed: int, hard: bool = Fal
     }
 
 
+def glare_trials(deck: Deck, db: KeypointDB, n: int, seed: int) -> dict[str, Any]:
+    """Section 4: still boards under a lamp's glare (0.2-0.5), every cell analysed afresh."""
+    rng = random.Random(seed)
+    vs = VisionSettings()
+    bare = [0, 0]
+    cards_empty = no_board = 0
+    per_glare: dict[str, list[int]] = {}
+    for k in range(n):
+        faces = [deck.faces[i // 2] for i in range(N_CELLS)]
+        rng.shuffle(faces)
+        order = list(range(N_CELLS))
+        rng.shuffle(order)
+        states = ["face_down"] * N_CELLS
+        for c in order[:rng.randint(0, 2)]:
+            states[c] = "face_up"
+        for c in [c for c in order if states[c] == "face_down"][:rng.randint(2, 12)]:
+            states[c] = "removed"
+        glare = (0.2, 0.35, 0.5)[k % 3]
+        pose = random_pose(rng).model_copy(update={"glare": glare})
+        img = BoardRenderer(deck, pose, seed=seed * 1000 + k).frame(Scene(tuple(faces), tuple(states), ()))
+        res = FrameAnalyser(db, vs.sift, vs.board).explain(img)
+        if res is None:
+            no_board += 1
+            continue
+        g = per_glare.setdefault(f"{glare:g}", [0, 0])
+        for i, s in enumerate(states):
+            empty = res[i].observation.state == "empty"
+            if s == "removed":
+                bare[0] += empty
+                bare[1] += 1
+                g[0] += empty
+                g[1] += 1
+            else:
+                cards_empty += empty
+    return {
+        "trials": n,
+        "frames_without_board": no_board,
+        "bare_cells": bare[1],
+        "empty_recall": bare[0] / max(1, bare[1]),
+        "empty_recall_by_glare": {k: v[0] / max(1, v[1]) for k, v in sorted(per_glare.items())},
+        "cards_read_empty": cards_empty,
+    }
+
+
 def _event_diff(got: list, expected: list) -> tuple[int, int]:
     sm = difflib.SequenceMatcher(a=expected, b=got, autojunk=False)
     false = missed = 0
@@ -221,11 +269,12 @@ def _event_diff(got: list, expected: list) -> tuple[int, int]:
 
 
 def filmed_games(deck: Deck, db: KeypointDB, seeds: list[int], time_scale: float, max_fps: float,
-                 frame_rate: float) -> dict[str, Any]:
-    """Section 2 (and 3 with time scale 1): whole games filmed and read."""
-    vs = VisionSettings(frame_rate_hz=frame_rate, max_fps=max_fps)
+                 frame_rate: float, glare: float = 0.0) -> dict[str, Any]:
+    """Section 2 (and 3 with time scale 1, 4 with glare): whole games filmed and read."""
+    vs = VisionSettings(frame_rate_hz=frame_rate, max_fps=max_fps, renderer=RendererSettings(glare=glare))
     cpu, render_ms, lags = [], [], []
     false_ev, missed_ev, exact, moves, passing_frames = [], [], 0, 0, 0
+    matched_missed = 0
     stream = Counter()
     frames_n = catch_up = 0
     wall0 = time.perf_counter()
@@ -236,6 +285,8 @@ def filmed_games(deck: Deck, db: KeypointDB, seeds: list[int], time_scale: float
         false_ev.append(f)
         missed_ev.append(m)
         exact += got == g.expected
+        n_matched = sum(e == "pair_matched" for e, _ in g.expected)
+        matched_missed += max(0, n_matched - sum(e == "pair_matched" for e, _ in got))
         moves += g.moves
         prev_hand = True
         for fr in g.frames:
@@ -269,6 +320,7 @@ def filmed_games(deck: Deck, db: KeypointDB, seeds: list[int], time_scale: float
         "catch_up_frames": catch_up,
         "false_events_per_game": sum(false_ev) / len(seeds),
         "missed_events_per_game": sum(missed_ev) / len(seeds),
+        "pair_matched_missed": matched_missed,
         "ms_per_frame_p50": statistics.median(cpu),
         "ms_per_frame_p95": percentile(cpu, 95),
         "ms_render_p50": statistics.median(render_ms),
@@ -316,6 +368,10 @@ def report(fig: dict[str, Any]) -> None:
         ("games: wrong identities in stream", "games", "stream_wrong_identities", "{}"),
         ("games: lag p95 (world s)", "games", "lag_world_s_p95", "{:.2f}"),
         ("live 1x: ms_per_frame p50 / p95", "live", None, None),
+        ("glare 0.2-0.5: empty_recall", "glare", "empty_recall", "{:.4f}"),
+        ("glare 0.2-0.5: cards read empty", "glare", "cards_read_empty", "{}"),
+        ("glare 0.35 games: exact / played", "glare_games", None, None),
+        ("glare 0.35 games: pair_matched missed", "glare_games", "pair_matched_missed", "{}"),
     ]
     print(f"{'figure':38s}" + "".join(f"{d:>24s}" for d in DECKS))
     for label, sec, key, fmt in rows:
@@ -329,7 +385,7 @@ def report(fig: dict[str, Any]) -> None:
                 cells.append(f"{x['ms_full_frame_p50']:.1f} / {x['ms_full_frame_p95']:.1f}")
             elif label.endswith("finding the board p50 / p95"):
                 cells.append(f"{x['ms_board_find_p50']:.1f} / {x['ms_board_find_p95']:.1f}")
-            elif label.startswith("games: exact"):
+            elif "games: exact" in label:
                 cells.append(f"{x['games_exact']} / {x['games']}")
             elif "ms_per_frame" in label:
                 cells.append(f"{x['ms_per_frame_p50']:.2f} / {x['ms_per_frame_p95']:.1f}")
@@ -360,7 +416,10 @@ def run(quick: bool) -> dict[str, Any]:
         games = filmed_games(deck, db, seeds, time_scale=8.0, max_fps=30.0, frame_rate=15.0)
         live = filmed_games(deck, db, seeds[:1], time_scale=1.0, max_fps=30.0, frame_rate=15.0)
         fig["decks"][name] = {"deck": deck.name, "still": still_trials(deck, db, trials, seed=7), "games": games,
-                              "live": live, "hard": still_trials(deck, db, trials, seed=8, hard=True)}
+                              "live": live, "hard": still_trials(deck, db, trials, seed=8, hard=True),
+                              "glare": glare_trials(deck, db, trials // 2, seed=9),
+                              "glare_games": filmed_games(deck, db, seeds[:1] if quick else seeds[:3], time_scale=8.0,
+                                                          max_fps=30.0, frame_rate=15.0, glare=0.35)}
         print(f"  {name}: done", file=sys.stderr, flush=True)
     flat = {d: {**v["still"], **{k: v["games"][k] for k in ("false_events_per_game", "ms_per_frame_p50")}}
             for d, v in fig["decks"].items()}

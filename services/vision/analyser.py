@@ -1,6 +1,7 @@
 """One frame to 16 cell observations, spending SIFT only on cells that changed.
 
-Per frame: find the board (once, then a periodic check that it has not moved), warp the frame
+Per frame: find the board (once, then a periodic check that it has not moved, and at once when
+the frame size changes or nearly every cell changes in one frame: a bumped camera), warp the frame
 to the top-down view, and shrink the grid to a 12x12-pixel thumbnail per cell. A cell whose
 thumbnail differs from the one it had when last analysed has changed. While it is still
 moving with a hand in it (its thumbnail also differs from the previous frame's, and some of it
@@ -34,6 +35,41 @@ log = logging.getLogger(__name__)
 
 THUMB = 12
 OCCLUDED = CellObservation(state="occluded", confidence=0.0)
+# This many of the 16 cells changing in one frame is the view moving (a bumped camera, the mat
+# pushed), not a move of the game: the board is looked for again at once. A hand over the board
+# covers 2-6 cells.
+MASS_CHANGE_CELLS = 12
+# A failed check of a known pose is tried again after this many frames, then twice as late, up
+# to ``refresh_frames``.
+RECHECK_FRAMES = 5
+
+
+class FrameFormatError(ValueError):
+    """A frame whose pixel format cannot be analysed."""
+
+
+def as_bgr(frame: np.ndarray) -> np.ndarray:
+    """``frame`` as 8-bit BGR: grey (h, w) or (h, w, 1), BGR, BGRA; 8 or 16 bits per channel
+    (16-bit is scaled by 1/256, the full 16-bit range).
+
+    Raises:
+        FrameFormatError: Another shape or pixel type.
+    """
+    if not isinstance(frame, np.ndarray) or frame.size == 0:
+        raise FrameFormatError("the frame is empty or not an image")
+    if frame.dtype == np.uint16:
+        frame = (frame >> 8).astype(np.uint8)
+    elif frame.dtype != np.uint8:
+        raise FrameFormatError(f"frames of {frame.dtype} pixels are not supported (8- or 16-bit integers only)")
+    if frame.ndim == 3 and frame.shape[2] == 1:
+        frame = frame[:, :, 0]
+    if frame.ndim == 2:
+        return cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
+    if frame.ndim == 3 and frame.shape[2] == 3:
+        return frame
+    if frame.ndim == 3 and frame.shape[2] == 4:
+        return cv2.cvtColor(frame, cv2.COLOR_BGRA2BGR)
+    raise FrameFormatError(f"frames of shape {frame.shape} are not supported (grey, BGR or BGRA)")
 
 
 def layout_of(board: BoardSettings) -> BoardLayout:
@@ -72,6 +108,8 @@ class FrameAnalyser:
         self.refresh_frames = 50
         self.counters: Counter[str] = Counter()
         self.board_problem: str | None = "the board has not been looked for yet"
+        self.frame_problem: str | None = None
+        self._size_note: str | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -85,18 +123,30 @@ class FrameAnalyser:
         self._mat: np.ndarray | None = None
         self._frame = 0
         self._rr = 0
+        self._size: tuple[int, int] | None = None  # the frame size the pose belongs to
+        self._recheck_at: int | None = None  # a failed check is tried again at this frame
+        self._recheck_wait = RECHECK_FRAMES
+        self._size_note = None
 
     # -- the board ---------------------------------------------------------------------------
     def _find_board(self, grey: np.ndarray, periodic: bool) -> None:
         if self.fixed_pose is not None:
-            self.board_problem = None
+            self.board_problem = self._size_note
             return
         try:
             pose = self.finder.find(grey, all_markers=not periodic)
         except BoardNotFound as exc:
             if self.pose is None:
                 self.board_problem = f"board not found: {exc}"
+                return
+            # The pose found earlier is kept (a hand over a marker is common), but it may be stale.
+            self.counters["board_check_failed"] += 1
+            self.board_problem = (f"board check failed ({exc}); the pose found earlier is kept, but the "
+                                  "camera or the mat may have moved")
+            self._recheck_at = self._frame + self._recheck_wait
+            self._recheck_wait = min(max(RECHECK_FRAMES, self.refresh_frames), 2 * self._recheck_wait)
             return
+        self._recheck_at, self._recheck_wait = None, RECHECK_FRAMES
         shift = pose.shift_px(self.pose, self.layout) if self.pose is not None else 0.0
         if self.pose is not None and pose.markers < self.pose.markers and shift < 8.0:
             # A check with a marker hidden (a hand) fits less well; only a clear move counts then.
@@ -116,8 +166,43 @@ class FrameAnalyser:
         self.counters["board_found" if not periodic else "board_checked"] += 1
 
     # -- a frame -----------------------------------------------------------------------------
+    def _convert(self, frame: np.ndarray) -> np.ndarray | None:
+        """``frame`` as 8-bit BGR; None (and a problem said once) when it cannot be."""
+        try:
+            bgr = as_bgr(frame)
+        except FrameFormatError as exc:
+            self.counters["frames_refused"] += 1
+            problem = f"frames refused: {exc}"
+            if problem != self.frame_problem:
+                log.error("%s", problem)
+            self.frame_problem = problem
+            return None
+        self.frame_problem = None
+        return bgr
+
+    def _new_size(self, bgr: np.ndarray) -> None:
+        """A frame of another size than the pose's (the camera reopened at another resolution)."""
+        size = (int(bgr.shape[1]), int(bgr.shape[0]))
+        if self._size is not None and size != self._size:
+            self.counters["frame_size_changed"] += 1
+            log.warning("the frame size changed from %dx%d to %dx%d", *self._size, *size)
+            if self.fixed_pose is None:
+                self.pose = None  # found again in this frame
+                self._ref = [None] * N_CELLS
+                self._prev = None
+                self._mat = None
+            else:
+                self._size_note = (f"the frame size changed from {self._size[0]}x{self._size[1]} to "
+                                   f"{size[0]}x{size[1]}: the saved board corners (vision.board.corners_px) "
+                                   "may not fit it")
+                self.board_problem = self._size_note
+                self._ref = [None] * N_CELLS
+                self._prev = None
+                self._mat = None
+        self._size = size
+
     def analyse(self, frame: np.ndarray, full: bool = False) -> list[CellObservation]:
-        """The 16 observations of ``frame`` (BGR, or grey).
+        """The 16 observations of ``frame`` (see :func:`as_bgr` for the pixel formats).
 
         Args:
             frame: The camera frame.
@@ -125,18 +210,35 @@ class FrameAnalyser:
         """
         self._frame += 1
         self.counters["frames"] += 1
-        bgr = frame if frame.ndim == 3 else cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
-        if self.pose is None or self._frame % self.refresh_frames == 0:
+        bgr = self._convert(frame)
+        if bgr is None:
+            return [OCCLUDED] * N_CELLS
+        self._new_size(bgr)
+        checked = False
+        if (self.pose is None or self._frame % self.refresh_frames == 0
+                or (self._recheck_at is not None and self._frame >= self._recheck_at)):
             self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=self.pose is not None)
+            checked = True
         if self.pose is None:
             self.counters["frames_without_board"] += 1
             return [OCCLUDED] * N_CELLS
         rect = self.top.warp(bgr, self.pose)
         grey = cv2.cvtColor(rect, cv2.COLOR_BGR2GRAY)
         thumbs = self._thumbs(grey)
+        thr = self.s.change_threshold
+        if not checked and not full and self.fixed_pose is None:
+            moved = sum(ref is not None and float(np.abs(t - ref).mean()) > thr for t, ref in zip(thumbs, self._ref))
+            if moved >= MASS_CHANGE_CELLS:
+                # The whole view changed at once: the camera was bumped (or the light changed).
+                self.counters["board_mass_change"] += 1
+                pose = self.pose
+                self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=True)
+                if self.pose is not pose:
+                    rect = self.top.warp(bgr, self.pose)
+                    grey = cv2.cvtColor(rect, cv2.COLOR_BGR2GRAY)
+                    thumbs = self._thumbs(grey)
         prev, self._prev = self._prev, thumbs
         todo = []
-        thr = self.s.change_threshold
         for i in range(N_CELLS):
             ref = self._ref[i]
             changed = ref is None or float(np.abs(thumbs[i] - ref).mean()) > thr
@@ -195,7 +297,8 @@ class FrameAnalyser:
         if t.back >= s.back_ncc:
             conf = 0.5 + 0.5 * (t.back - s.back_ncc) / max(1e-6, 1.0 - s.back_ncc)
             return CellAnalysis(CellObservation(state="face_down", confidence=_unit(conf)), "back", t)
-        if t.spread <= s.empty_std and t.chroma_gap <= s.empty_chroma:
+        if (t.spread <= s.empty_std and t.chroma_gap <= s.empty_chroma
+                and 1.0 / s.empty_colour_ratio <= t.colour_ratio <= s.empty_colour_ratio):
             conf = 0.5 + 0.25 * (1 - t.spread / s.empty_std) + 0.25 * (1 - t.chroma_gap / s.empty_chroma)
             return CellAnalysis(CellObservation(state="empty", confidence=_unit(conf)), "empty", t)
         x0, y0, x1, y1 = self.top.cell_box(cell, 0.15)
@@ -215,14 +318,16 @@ class FrameAnalyser:
     def find_board(self, frame: np.ndarray) -> bool:
         """Look for the board in ``frame`` (if its pose is not known yet); True when it is known."""
         if self.pose is None:
-            grey = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-            self._find_board(grey, periodic=False)
+            bgr = self._convert(frame)
+            if bgr is None:
+                return False
+            self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=False)
         return self.pose is not None
 
     def explain(self, frame: np.ndarray) -> list[CellAnalysis] | None:
         """A fresh analysis of every cell of ``frame`` with what decided each; None without a board."""
-        bgr = frame if frame.ndim == 3 else cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
-        if not self.find_board(bgr):
+        bgr = self._convert(frame)
+        if bgr is None or not self.find_board(bgr):
             return None
         rect = self.top.warp(bgr, self.pose)
         grey = cv2.cvtColor(rect, cv2.COLOR_BGR2GRAY)

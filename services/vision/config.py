@@ -121,7 +121,9 @@ class BoardSettings(Section):
         corners_px: A saved calibration: the image pixels of the mat's corners (TL, TR, BR, BL
             as the player sees the mat); when set, markers are not looked for.
         min_markers: Markers that must be seen to find the board.
-        refresh_s: World seconds between checks that the board has not moved.
+        refresh_s: Seconds of a ``frame_rate_hz`` camera between checks that the board has not moved
+            (counted as ``refresh_s x frame_rate_hz`` analysed frames; a bumped camera, a new frame
+            size or a failed check bring the next check forward).
         px_per_mm: Scale of the rectified, top-down view the detector works on.
     """
 
@@ -153,8 +155,13 @@ class SiftSettings(Section):
         min_inliers: Matches consistent with one similarity transform to accept a card.
         cluster_eps: Single-linkage radius of a card region, in card sides.
         back_ncc: Normalised cross-correlation with the card back above which a cell is face down.
-        empty_std: Grey-level spread below which a cell's centre may be bare mat.
-        empty_chroma: Chromaticity distance to the mat below which a bare cell is empty.
+        empty_std: Grey-level spread of a cell's centre, once a smooth shading (glare, a lighting
+            gradient) is taken away, below which it may be bare mat.
+        empty_chroma: Distance between the hues of the cell centre and the mat border (unit
+            vectors of their colours without the grey part, which a white glare changes; 0.15
+            is about 8.6 degrees) below which a smooth cell is empty.
+        empty_colour_ratio: The cell centre's colour may be this many times stronger or weaker
+            than the mat border's (the light across the mat differs) and still be bare mat.
         skin_occluded: Fraction of skin-coloured pixels at which a cell is occluded outright,
             without SIFT (a hand over a cell covers nearly all of it; no face comes close).
         skin_moving: Fraction of skin-coloured pixels above which a moving cell is taken to have a
@@ -172,8 +179,9 @@ class SiftSettings(Section):
     min_inliers: int = Field(default=5, ge=3)
     cluster_eps: float = Field(default=0.55, gt=0.0)
     back_ncc: float = Field(default=0.55, ge=-1.0, le=1.0)
-    empty_std: float = Field(default=14.0, gt=0.0)
-    empty_chroma: float = Field(default=0.05, gt=0.0)
+    empty_std: float = Field(default=8.0, gt=0.0)
+    empty_chroma: float = Field(default=0.15, gt=0.0)
+    empty_colour_ratio: float = Field(default=2.0, ge=1.0)
     skin_occluded: float = Field(default=0.7, ge=0.0, le=1.0)
     skin_moving: float = Field(default=0.03, ge=0.0, le=1.0)
     change_threshold: float = Field(default=6.0, gt=0.0)

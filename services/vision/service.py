@@ -36,6 +36,7 @@ class VisionService(Service):
         self._last_board: list = []
         self._last_board_s = float("-inf")
         self._catching_up = False
+        self._event_failure: str | None = None
 
     def backends(self) -> dict[str, str]:
         """The detector in use (and, for ``sift``, its source, deck and database)."""
@@ -68,7 +69,11 @@ class VisionService(Service):
     def status_notes(self) -> list[str]:
         """The detector's problems, if any (no camera, no board in view, unusable database)."""
         notes = getattr(self.detector, "notes", None)
-        return notes() if notes is not None else []
+        out = list(notes()) if notes is not None else []
+        if self._event_failure is not None:
+            out.append(f"{self.counters['events_failed']} card event(s) could not be published "
+                       f"(last: {self._event_failure})")
+        return out
 
     @on(topics.DELIB_GAME)
     def game(self, msg: GameEvent, env: Envelope) -> None:
@@ -111,15 +116,22 @@ class VisionService(Service):
             conf = min((c.confidence for c in board if c.state != "occluded"), default=0.0)
             self.publish(topics.VISION_BOARD, BoardState(frame_ns=t, cells=board, confidence=conf))
         for ev in events:
+            # One event that cannot be sent must not lose the others of the frame.
+            try:
+                self.publish(
+                    topics.VISION_EVENTS,
+                    CardEvent(
+                        event=ev.event,  # type: ignore[arg-type]
+                        cells=list(ev.cells),
+                        faces=list(ev.faces),
+                        confidence=ev.confidence,
+                        board=board,
+                        frame_ns=t,
+                    ),
+                )
+            except Exception as exc:  # noqa: BLE001 - counted, logged and in the status notes
+                self.counters["events_failed"] += 1
+                self._event_failure = f"{ev.event} {list(ev.cells)}: {type(exc).__name__}: {str(exc).splitlines()[0]}"
+                log.exception("vision: could not publish %s %s", ev.event, list(ev.cells))
+                continue
             self.counters[f"events.{ev.event}"] += 1
-            self.publish(
-                topics.VISION_EVENTS,
-                CardEvent(
-                    event=ev.event,  # type: ignore[arg-type]
-                    cells=list(ev.cells),
-                    faces=list(ev.faces),
-                    confidence=ev.confidence,
-                    board=board,
-                    frame_ns=t,
-                ),
-            )

@@ -10,6 +10,16 @@ taken away while the other face-up card is still changing (hidden by the hand, o
 the same new state) waits up to that many frames for it, so the two cards of one move make one
 event even when a hand hides one of them for a frame. With 0, events are grouped only within a
 frame.
+
+An event names at most two cards (a :class:`~common.messages.vision.CardEvent` holds two): a
+third card turned back while two are already waiting is reported in an event of its own, and
+cards that change in the same frame are paired in order (a removal pairs cards of one face).
+
+After :meth:`reset` (a new deal) every cell is known to hold a face-down card: a card first seen
+face up after it was hidden (a hand resting on it when the game started, or the board not yet in
+view) is reported flipped up. A card seen face up from the very first look after the reset, and
+any card at the first sight of a tracker that was never reset (the service started mid-game),
+is taken as the starting position, without an event.
 """
 
 from __future__ import annotations
@@ -40,6 +50,9 @@ class _Cell:
     candidate_count: int = 0
     candidate_conf: float = 1.0
     occluded: bool = False
+    dealt: bool = False  # reset for a new deal: the card is known face down until seen
+    hidden: bool = False  # seen occluded since the reset, before any believed state
+    up_seq: int = 0  # when it was last believed turned face up (orders the cards of a move)
 
 
 @dataclass
@@ -54,9 +67,11 @@ class BoardTracker:
     _pending: dict[str, list[tuple[int, str | None, float]]] = field(default_factory=dict)
     _pending_age: dict[str, int] = field(default_factory=dict)
 
+    _up_seq: int = 0
+
     def reset(self) -> None:
-        """Forget everything (a new game is dealt)."""
-        self.cells = [_Cell() for _ in range(N_CELLS)]
+        """Forget everything: a new game is dealt, every card face down (see the module docstring)."""
+        self.cells = [_Cell(dealt=True) for _ in range(N_CELLS)]
         self._pending = {}
         self._pending_age = {}
 
@@ -69,6 +84,7 @@ class BoardTracker:
             cell = self.cells[i]
             if obs.state == "occluded" or obs.confidence < self.min_confidence:
                 cell.occluded = True
+                cell.hidden = cell.hidden or (cell.dealt and cell.believed is None)
                 continue
             cell.occluded = False
             key: CellKey = (obs.state, obs.face if obs.state == "face_up" else None)
@@ -82,7 +98,13 @@ class BoardTracker:
             else:
                 cell.candidate, cell.candidate_count, cell.candidate_conf = key, 1, obs.confidence
             if cell.candidate_count >= self.stable_frames:
-                changed.append((i, cell.believed, key, cell.candidate_conf))
+                old = cell.believed
+                if old is None and cell.hidden and key[0] == "face_up":
+                    old = ("face_down", None)  # dealt face down, turned up under the hand
+                changed.append((i, old, key, cell.candidate_conf))
+                if key[0] == "face_up":
+                    self._up_seq += 1
+                    cell.up_seq = self._up_seq
                 cell.believed, cell.believed_conf = key, cell.candidate_conf
                 cell.candidate, cell.candidate_count = None, 0
         return self._events(changed)
@@ -110,27 +132,46 @@ class BoardTracker:
             events += self._grouped({"cards_flipped_back": back, "pair_removed": removed}, flush_all=bool(up))
         else:
             if back:
-                events.append(self._event("cards_flipped_back", back))
+                events += self._emit("cards_flipped_back", back)
             if removed:
-                events.append(self._event("pair_removed", removed))
+                events += self._emit("pair_removed", removed)
         for item in up:
             events.append(self._event("card_flipped_up", [item]))
         if up:
-            face_up = [i for i, c in enumerate(self.cells) if c.believed and c.believed[0] == "face_up"]
-            if len(face_up) == 2:
-                a, b = (self.cells[i].believed for i in face_up)
-                if a is not None and b is not None and a[1] is not None and a[1] == b[1]:
-                    conf = min(self.cells[i].believed_conf for i in face_up)
-                    events.append(BoardEvent("pair_matched", tuple(face_up), (a[1], b[1]), conf))
+            events += self._matched({i for i, _, _ in up})
         return events
+
+    def _matched(self, just_up: set[int]) -> list[BoardEvent]:
+        """``pair_matched`` when the last two cards turned up (one of them just now) show one face.
+
+        The last two, not "the only two face up": a card still believed face up whose removal was
+        never seen (glare on the bare mat, a hand left over it) must not hide the next match; a
+        third card turned up is not matched with an older one.
+        """
+        face_up = [i for i, c in enumerate(self.cells) if c.believed and c.believed[0] == "face_up"]
+        if len(face_up) < 2:
+            return []
+        last = sorted(sorted(face_up, key=lambda i: self.cells[i].up_seq)[-2:])
+        if not just_up & set(last):
+            return []
+        a, b = (self.cells[i].believed for i in last)
+        if a is None or b is None or a[1] is None or a[1] != b[1]:
+            return []
+        conf = min(self.cells[i].believed_conf for i in last)
+        return [BoardEvent("pair_matched", tuple(last), (a[1], b[1]), conf)]
 
     def _grouped(self, new: dict[str, list[tuple[int, str | None, float]]], flush_all: bool) -> list[BoardEvent]:
         """Two-card events, held back while the other card of the move is still changing."""
         target = {"cards_flipped_back": "face_down", "pair_removed": "empty"}
         out = []
         for name in ("cards_flipped_back", "pair_removed"):
-            if new[name]:
-                self._pending.setdefault(name, []).extend(new[name])
+            fresh = new[name]
+            if fresh and len(self._pending.get(name, [])) + len(fresh) > 2:
+                # An event names two cards at most: what waited is a move of its own.
+                out += self._emit(name, self._pending.pop(name, []))
+                self._pending_age.pop(name, None)
+            if fresh:
+                self._pending.setdefault(name, []).extend(fresh)
             items = self._pending.get(name)
             if not items:
                 continue
@@ -144,9 +185,16 @@ class BoardTracker:
                            or (name == "pair_removed" and c.believed[0] == "face_down"
                                and (c.occluded or (c.candidate is not None and c.candidate[0] == "empty"))))]
             if flush_all or len(items) >= 2 or not waiting or age >= self.group_frames:
-                out += self._removal(items) if name == "pair_removed" else [self._event(name, items)]
+                out += self._emit(name, items)
                 del self._pending[name]
                 del self._pending_age[name]
+        return out
+
+    def _emit(self, name: str, items: list[tuple[int, str | None, float]]) -> list[BoardEvent]:
+        """The events of ``items`` (cards that changed the same way), two cards at most each."""
+        out: list[BoardEvent] = []
+        for chunk in _pairs(items, by_face=name == "pair_removed"):
+            out += self._removal(chunk) if name == "pair_removed" else [self._event(name, chunk)]
         return out
 
     def _removal(self, items: list[tuple[int, str | None, float]]) -> list[BoardEvent]:
@@ -191,3 +239,32 @@ class BoardTracker:
     def believed(self) -> list[CellKey | None]:
         """The believed (state, face) of every cell, occlusion ignored."""
         return [c.believed for c in self.cells]
+
+
+def _pairs(items: list[tuple[int, str | None, float]], by_face: bool) -> list[list[tuple[int, str | None, float]]]:
+    """``items`` in groups of at most two, in order; ``by_face``: cards of one face together first,
+    and a card of unknown face (never seen up) with a card whose partner is missing."""
+    if len(items) <= 2:
+        return [items] if items else []
+    if not by_face:
+        return [items[k:k + 2] for k in range(0, len(items), 2)]
+    groups: list[list[tuple[int, str | None, float]]] = []
+    for item in items:
+        if item[1] is None:
+            continue
+        mate = next((g for g in groups if len(g) == 1 and g[0][1] == item[1]), None)
+        if mate is not None:
+            mate.append(item)
+        else:
+            groups.append([item])
+    for item in items:
+        if item[1] is not None:
+            continue
+        lone = next((g for g in groups if len(g) == 1), None)
+        if lone is not None:
+            lone.append(item)
+        else:
+            groups.append([item])
+    order = {i: k for k, (i, _, _) in enumerate(items)}
+    groups = [sorted(g, key=lambda it: order[it[0]]) for g in groups]
+    return sorted(groups, key=lambda g: order[g[0][0]])

@@ -111,8 +111,8 @@ class SiftDetector:
     def notes(self) -> list[str]:
         """Why the detector sees nothing, if it does not."""
         out = [p for p in (self.problem, getattr(self.source, "problem", None)) if p]
-        if self.analyser is not None and self.analyser.board_problem:
-            out.append(self.analyser.board_problem)
+        if self.analyser is not None:
+            out += [p for p in (self.analyser.frame_problem, self.analyser.board_problem) if p]
         return out
 
     def counters(self) -> dict[str, int]:

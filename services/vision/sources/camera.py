@@ -3,7 +3,8 @@
 OpenCV's FFmpeg backend cannot open cameras in the headless wheel, so the device is opened
 with ``CAP_V4L2`` (by index or by path such as ``/dev/video0``). A missing or lost camera is
 not an error that stops the service: the reader thread reports why in ``problem`` and tries
-again every ``reopen_s`` seconds.
+again every ``reopen_s`` seconds: after a failed open, and after a camera that opened (or had been
+delivering) fails to read a frame, whether ``read()`` returns nothing or the driver raises.
 """
 
 from __future__ import annotations
@@ -80,8 +81,13 @@ class CameraSource:
             self.failures += 1
             self._set_problem(f"{exc}; retrying every {self.s.reopen_s:g} s")
             return None
+        except Exception as exc:  # noqa: BLE001 - a driver error: said, and tried again
+            self.failures += 1
+            self._set_problem(f"opening camera {self.s.device!r} failed ({type(exc).__name__}: "
+                              f"{_brief(exc)}); retrying every {self.s.reopen_s:g} s")
+            return None
         if not cap.isOpened():
-            cap.release()
+            _release(cap)
             self.failures += 1
             self._set_problem(f"could not open camera {self.s.device!r} with V4L2 (no such device, busy, or "
                               f"no permission); retrying every {self.s.reopen_s:g} s")
@@ -96,19 +102,25 @@ class CameraSource:
                 if cap is None:
                     self._stop.wait(self.s.reopen_s)
                     continue
-            ok, img = cap.read()
+            try:
+                ok, img = cap.read()
+                why = "the camera stopped delivering frames (unplugged, or no signal?)"
+            except Exception as exc:  # noqa: BLE001 - the reader thread must not die of a driver error
+                ok, img = False, None
+                why = f"reading the camera failed ({type(exc).__name__}: {_brief(exc)})"
             if not ok or img is None:
-                cap.release()
+                _release(cap)
                 cap = None
                 self.failures += 1
-                self._set_problem("the camera stopped delivering frames (unplugged?); reopening")
+                self._set_problem(f"{why}; reopening every {self.s.reopen_s:g} s")
+                self._stop.wait(self.s.reopen_s)  # never a tight loop of opens
                 continue
             self._set_problem(None)
             with self._lock:
                 self.frames += 1
                 self._latest = Frame(img, time.time_ns(), self.frames)
         if cap is not None:
-            cap.release()
+            _release(cap)
 
     def read(self) -> Frame | None:
         """The newest frame, if it has not been returned before."""
@@ -124,3 +136,15 @@ class CameraSource:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
+
+
+def _brief(exc: BaseException) -> str:
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+def _release(cap: cv2.VideoCapture) -> None:
+    try:
+        cap.release()
+    except Exception:  # noqa: BLE001 - a device already gone
+        log.debug("releasing the camera failed", exc_info=True)
