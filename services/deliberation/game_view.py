@@ -23,6 +23,8 @@ class GameView:
     last_round_matched: bool | None = None
     flipped: list[int] = field(default_factory=list)
     """Face-up cells in the order they were turned over (the last is the card in hand)."""
+    settled: set[int] = field(default_factory=set)
+    """Face-up cells whose round is over (matched or mismatched): not part of the next round."""
 
     @property
     def face_up(self) -> list[int]:
@@ -34,7 +36,10 @@ class GameView:
     def face_up_match(self) -> bool:
         """True when two cards are up and show the same face."""
         up = self.face_up
-        return len(up) == 2 and self.known.get(up[0]) is not None and self.known.get(up[0]) == self.known.get(up[1])
+        return len(up) == 2 and self._same_face(up)
+
+    def _same_face(self, cells: list[int]) -> bool:
+        return self.known.get(cells[0]) is not None and self.known.get(cells[0]) == self.known.get(cells[1])
 
     @property
     def is_over(self) -> bool:
@@ -50,24 +55,31 @@ class GameView:
             for cell, face in zip(ev.cells, ev.faces or [None] * len(ev.cells), strict=False):
                 self.states[cell] = "face_up"
                 self.flipped = [c for c in self.flipped if c != cell] + [cell]
+                self.settled.discard(cell)
                 if face:
                     self.known[cell] = face
-            up = self.face_up
-            if len(up) == 2 and not self.face_up_match:
+            # The round is the cards turned up since the last one ended: a card left face up by
+            # a removal vision did not see is no part of it.
+            up = [c for c in self.face_up if c not in self.settled]
+            if len(up) == 2 and not self._same_face(up):
                 self.rounds += 1
                 self.mismatches += 1
                 self.last_round_matched = False
+                self.settled.update(up)
                 return "mismatched"
         elif ev.event == "pair_matched":
             self.rounds += 1
             self.last_round_matched = True
+            self.settled.update(ev.cells)
             return "matched"
         elif ev.event == "cards_flipped_back":
             for cell in ev.cells:
                 self.states[cell] = "face_down"
+                self.settled.discard(cell)
         elif ev.event == "pair_removed":
             for cell in ev.cells:
                 self.states[cell] = "empty"
+                self.settled.discard(cell)
             self.pairs_found = sum(s == "empty" for s in self.states) // 2
         return None
 
@@ -83,6 +95,8 @@ class GameView:
             if state not in ("face_down", "face_up", "empty") or state == self.states[i]:
                 continue
             self.states[i] = state
+            if state != "face_up":
+                self.settled.discard(i)
             if state == "face_up" and getattr(obs, "face", None):
                 self.known[i] = obs.face
                 self.flipped = [c for c in self.flipped if c != i] + [i]

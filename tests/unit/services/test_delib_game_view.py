@@ -187,3 +187,23 @@ def test_a_pair_removed_in_two_one_card_events_still_counts_one_pair(table: Tabl
     table.states[8] = "empty"
     table._event("pair_removed", [8], ["apple"])
     assert table.view.pairs_found == 1 and table.view.face_up == []
+
+
+def test_a_card_left_face_up_by_an_unseen_removal_does_not_make_the_next_flip_a_mismatch() -> None:
+    # Vision missed one card of a removed pair (glare on the bare mat): it still believes it up.
+    table = Table({0: "cat", 1: "cat", 2: "sun", 3: "sun", 4: "moon", 5: "moon"})
+    table.flip(0)
+    assert table.flip(1)[-1] == "matched"
+    table.states[0] = "empty"
+    table._event("pair_removed", [0], ["cat"])  # only one card of the pair seen going
+    assert table.view.states[1] == "face_up"  # the other is still believed up
+    ev = CardEvent(event="card_flipped_up", cells=[2], faces=["sun"], confidence=0.9,  # type: ignore[arg-type]
+                   board=table._board(), frame_ns=0)
+    table.states[2] = "face_up"
+    assert table.view.apply(ev) is None  # the first card of a new round, not a mismatch with 1
+    assert table.view.rounds == 1 and table.view.mismatches == 0
+    table.states[4] = "face_up"
+    ev = CardEvent(event="card_flipped_up", cells=[4], faces=["moon"], confidence=0.9,  # type: ignore[arg-type]
+                   board=table._board(), frame_ns=0)
+    assert table.view.apply(ev) == "mismatched"  # the new round's second card
+    assert table.view.rounds == 2 and table.view.mismatches == 1

@@ -63,3 +63,16 @@ def test_the_waiting_situation_round_trips_with_its_round() -> None:
 
     s = Situation("removed", 0, False, "excited", after_round="round_matched", human_act="remove")
     assert _unwaiting(_waiting(s)) == ("removed", None, "remove", "round_matched")
+
+
+def test_the_cards_of_a_finished_round_stay_out_of_the_next_after_a_restart() -> None:
+    game = Game(outcome_settle_on_high=False)
+    saved = saved_games(game)
+    game.mismatch()  # cells 0 and 1: a round that is over
+    assert sorted(saved[-1]["view"]["settled"]) == [0, 1]
+    brain, _ = restarted(saved[-1])
+    assert brain.game is not None and brain.game.view.settled == {0, 1}
+    old = dict(saved[-1])
+    old["view"] = {k: v for k, v in old["view"].items() if k != "settled"}  # saved by an older version
+    brain, _ = restarted(old)
+    assert brain.game is not None and brain.game.view.settled == set()
