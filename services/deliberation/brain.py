@@ -145,6 +145,10 @@ class RobotBrain:
         self.arousal_model.start_game(self.host.clock.world_s())
         self.host.policy_begin(self.robot, self.game.user_id, record, last_primitive=self.last_primitive)
         log.info("%s: resumed game %s with %s after a restart", self.robot, self.game.game_id, self.game.user_id)
+        if self.game.interactions == 0:  # killed between storing the game and greeting: greet now
+            self.game.phase = "greeting"
+            self._perform(Choice("greet"), trigger="game_start")
+            return
         if view.is_over:  # killed during the closing line: finish the game rather than wait forever
             self.game.phase, self.game.end_reason = "closing", "all pairs found"
             self._perform(Choice("close"), trigger="game_over")
@@ -180,6 +184,12 @@ class RobotBrain:
         self._closing_said = False
         self.arousal_model.start_game(self.host.clock.world_s())
         self.host.policy_begin(self.robot, user, record)
+        try:
+            self._save_game()  # stored before it is announced: a kill from here on resumes it
+        except Exception:
+            self.game = None  # not begun (the store failed): the robot stays free for the next start
+            self.host.policy_abandon(self.robot)
+            raise
         self.host.publish(topics.DELIB_GAME, GameEvent(event="started", game_id=game_id, user_id=user))
         log.info("%s: game %s started", self.robot, game_id)
         try:
@@ -188,6 +198,7 @@ class RobotBrain:
             # Not begun after all (the store failed): the robot stays free for the next start.
             self.game = None
             self.host.policy_abandon(self.robot)
+            self._forget_stored_game()
             self.host.publish(topics.DELIB_GAME, GameEvent(event="ended", game_id=game_id, user_id=user,
                                                            reason=f"could not begin: {type(exc).__name__}"))
             raise
@@ -402,6 +413,14 @@ class RobotBrain:
         g = self.game
         assert g is not None
         self.host.commit(g.user_id, [], {}, self.snapshot())
+
+    def _forget_stored_game(self) -> None:
+        """Clear the stored game of a start that failed after it was stored (best effort: the
+        store has just failed; a game left there is resumed after a restart, and can be stopped)."""
+        try:
+            self.host.store.clear_game(self.robot)
+        except Exception as exc:  # noqa: BLE001 - the start's own failure is the one to report
+            log.warning("%s: the failed start's stored game could not be cleared: %s", self.robot, exc)
 
     def _take_held(self) -> Situation | None:
         """The held round reaction as a situation, judged now (None if nothing is held)."""

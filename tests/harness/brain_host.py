@@ -46,6 +46,9 @@ class Store:
     def load(self, user: str) -> None:
         return None
 
+    def clear_game(self, robot: str) -> None:
+        pass
+
 
 class Host:
     """What RobotBrain uses of DeliberationService, recorded.

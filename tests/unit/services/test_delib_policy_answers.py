@@ -114,6 +114,19 @@ def test_a_store_that_fails_as_the_greeting_is_committed_leaves_no_game_half_beg
     with pytest.raises(StoreError):
         service.game_request(GameRequest(op="start", user_id="ida"), None)
     assert service.brains[service.robot].game is None
+    assert [getattr(m, "event", None) for m in sent] == []  # never stored, so never announced
+    calls = []
+
+    def second_fails(*args, **kwargs):  # the game is stored, then the greeting's commit fails
+        calls.append(1)
+        if len(calls) > 1:
+            raise StoreError("users.sqlite3: database is locked")
+        return working(*args, **kwargs)
+    monkeypatch.setattr(service.store, "commit_update", second_fails)
+    with pytest.raises(StoreError):
+        service.game_request(GameRequest(op="start", user_id="ida"), None)
+    assert service.brains[service.robot].game is None
     assert [getattr(m, "event", None) for m in sent] == ["started", "ended"]
+    assert service.store.active_game(service.robot) is None  # not resumed after a restart either
     monkeypatch.setattr(service.store, "commit_update", working)  # the lock is gone
     assert service.game_request(GameRequest(op="start", user_id="bob"), None).ok  # not stuck "busy"

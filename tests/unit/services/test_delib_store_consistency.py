@@ -208,3 +208,36 @@ def test_one_person_cannot_play_on_two_robots_at_once(make) -> None:
         svc.game_request(GameRequest(op="start", user_id="ann"), None)
     assert err.value.code == "busy" and "r1" in str(err.value)
     svc.game_request(GameRequest(op="start", user_id="bob"), None)  # someone else may
+
+
+def test_a_game_is_stored_before_its_start_is_announced(make) -> None:
+    svc = make()
+    stored_when_announced = []
+
+    def publish(topic, msg, corr=None, robot=None):
+        if type(msg).__name__ == "GameEvent" and msg.event == "started":
+            stored_when_announced.append(svc.store.active_game("r1"))
+    svc.publish = publish  # type: ignore[method-assign]
+    on(svc).request("start", "ann")
+    (snap,) = stored_when_announced
+    assert snap is not None and snap["user_id"] == "ann"  # a kill now resumes the game announced
+
+
+def test_a_game_killed_before_its_greeting_greets_after_the_restart(make) -> None:
+    svc = make()
+    real = svc.store.commit_update
+    calls = []
+
+    def killed_at_greeting(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # stands for SIGKILL: nothing after this runs
+        return real(*args, **kwargs)
+    svc.store.commit_update = killed_at_greeting  # type: ignore[method-assign]
+    with pytest.raises(KeyboardInterrupt):
+        on(svc).request("start", "ann")
+    svc2 = make()  # the restart
+    g = on(svc2).game
+    assert g is not None and g.user_id == "ann"
+    assert [type(m).__name__ for m in svc2.sent if type(m).__name__ == "BehaviourCommand"]
+    assert svc2.sent[-1].behaviour == "greet"
