@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml deploy/debian-packages.t
 
 $(STAMP): pyproject.toml deploy/debian-packages.txt
 	@bash deploy/install-system-packages.sh
-	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@$(PY) -m pip --version >/dev/null 2>&1 || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV); }
 	@$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
 	@$(PY) -m pip install --quiet --disable-pip-version-check -e ".[test,bench]"
 	@rm -f $(VENV)/.installed-* && touch $@
