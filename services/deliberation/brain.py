@@ -531,7 +531,8 @@ class RobotBrain:
         """Choose and perform the behaviour for ``s``; False if the policy chose to do nothing."""
         # The heart rate as the behaviour starts (a queued situation waited for the robot):
         # the learned policy measures the relief a behaviour brings from it.
-        s = dataclasses.replace(s, arousal_rise_bpm=self.rise_bpm if self._have_hr() else None)
+        s = dataclasses.replace(s, arousal_rise_bpm=self.rise_bpm if self._have_hr() else None,
+                                world_s=self.host.clock.world_s())
         untaught = s.request is not None and s.request.intent not in _REQUEST_ACTS
         choice = self.host.rule.choose(s) if untaught else self.host.policy.choose(s)
         if choice is None:

@@ -31,7 +31,7 @@ from common.config import Section
 from services.deliberation.maxq import MaxQAgent, MaxQHParams, Schedule, load_maxq, save_agent
 from services.deliberation.maxq.maxq import MaxQController, MaxQTables
 from services.deliberation.maxq.persistence import PersistenceError, decode_key, encode_key
-from services.deliberation.policy import Choice, Situation
+from services.deliberation.policy import UNTIMED_INTERACTION_S, Choice, Situation
 from services.deliberation.task.env import MemoryGameAssistEnv
 from services.deliberation.task.graph import memory_game_graph
 from services.deliberation.task.models import ERROR_MODELS_FILE, USER_MODEL_FILE
@@ -370,6 +370,13 @@ class PersonAgent(MaxQAgent):
         return self.relief_value(child) if int(state[USER_STATE]) == U["stressed"] else 0.0
 
 
+def _took(start_s: float | None, end_s: float | None) -> float:
+    """An interaction's SMDP duration: the world seconds between its choice and the next."""
+    if start_s is None or end_s is None:
+        return UNTIMED_INTERACTION_S
+    return max(0.0, end_s - start_s)
+
+
 def _primitives_under(graph, name: str) -> list[str]:
     if name in graph.primitives:
         return [name]
@@ -402,6 +409,7 @@ class _Person:
     was_stressed: bool = False
     start_rise: float | None = None
     learn: bool = True  # False: their stored values are another graph's, so nothing is learned
+    last_world_s: float | None = None  # when the last behaviour was chosen (world seconds)
     undo: tuple | None = None  # the above as the change being committed found them
 
     def tables(self) -> tuple[RecordingDict, ...]:
@@ -414,14 +422,15 @@ class _Person:
         for table in self.tables():
             table.settle()
         self.undo = (self.controller.copy() if self.controller is not None else None, self.last_obs,
-                     self.last_primitive, self.was_stressed, self.start_rise)
+                     self.last_primitive, self.was_stressed, self.start_rise, self.last_world_s)
 
     def rollback(self) -> None:
         """Back to what :meth:`begin_change` found: the change was never stored nor acted on."""
         for table in self.tables():
             table.rollback()
         if self.undo is not None:
-            self.controller, self.last_obs, self.last_primitive, self.was_stressed, self.start_rise = self.undo
+            (self.controller, self.last_obs, self.last_primitive, self.was_stressed, self.start_rise,
+             self.last_world_s) = self.undo
             self.undo = None
 
 
@@ -560,10 +569,11 @@ class MaxQPolicy:
         self._ending[robot] = person
         if person.controller is None or person.controller.done:
             return []
-        if person.controller.awaiting_outcome:
+        if person.controller.awaiting_outcome and completed:
+            # The game's end is the last behaviour's outcome: its cost, and nothing after it.
+            # A game stopped part-way tells nothing of where that behaviour led: no update.
             self._bump(person.user_id)  # before the tables change: no cached answer outlives them
-            person.controller.observe(self._cost(person), person.last_obs,
-                                      completed, not completed)
+            person.controller.observe(self._cost(person), person.last_obs, True, False, UNTIMED_INTERACTION_S)
         return self._updates(person)
 
     def choose(self, s: Situation) -> Choice | None:
@@ -586,13 +596,14 @@ class MaxQPolicy:
                 person.agent.learn_relief(person.agent.family_of(person.last_primitive), relieved,
                                           self.settings.relief_reward, self.settings.relief_prior_weight)
             reward = cost + self.settings.relief_reward * relieved
-            person.controller.observe(cost, obs, False, False, 1.0)
+            person.controller.observe(cost, obs, False, False, _took(person.last_world_s, s.world_s))
             if person.controller.done:
                 person.controller = person.agent.start(obs, mode="recursive", learn=learn, explore=False)
         greedy = person.agent.greedy_action(obs)
         person.controller.explore = learn and stressed and self.settings.explore_epsilon > 0
         action = person.controller.act()
         person.last_obs, person.was_stressed, person.start_rise = obs, stressed, s.arousal_rise_bpm
+        person.last_world_s = s.world_s
         prim = PRIMITIVES[action]
         person.last_primitive = prim.name
         values = self.root_values(person.agent, obs)

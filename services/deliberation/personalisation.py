@@ -54,13 +54,15 @@ PREFERENCES = {"relieved_by_help": "Help", "relieved_by_instruction": "Instruct"
                "relieved_by_encouragement": "Encourage"}
 
 
-def situation_of(obs, robot: str = "sim", arousal_rise_bpm: float | None = None) -> Situation:
-    """The live situation the service would build for a task observation."""
+def situation_of(obs, robot: str = "sim", arousal_rise_bpm: float | None = None,
+                 world_s: float | None = None) -> Situation:
+    """The live situation the service would build for a task observation (at ``world_s``)."""
     act = HUMAN_ACTS[int(obs[HUMAN_ACT])]
     request = Request(act[4:], (), 1.0) if act.startswith("ask_") else None
     return Situation("request" if request else "interaction", int(obs[FACE_UP]), bool(obs[MATCH]),
                      USER_STATES[int(obs[USER_STATE])], request, human_act=act,
-                     answer_known=bool(obs[ANSWER_KNOWN]), robot=robot, arousal_rise_bpm=arousal_rise_bpm)
+                     answer_known=bool(obs[ANSWER_KNOWN]), robot=robot, arousal_rise_bpm=arousal_rise_bpm,
+                     world_s=world_s)
 
 
 class _EnvAffect:
@@ -199,9 +201,9 @@ def personalise(policy: MaxQPolicy, profile: str, games: int, seed: int, hold: i
         heart.advance(0.0)
         done = False
         steps = tense = wrong = 0
-        task = 0.0
+        task = clock = 0.0
         while not done:
-            choice = policy.choose(situation_of(obs, arousal_rise_bpm=heart.rise()))
+            choice = policy.choose(situation_of(obs, arousal_rise_bpm=heart.rise(), world_s=clock))
             assert choice is not None and choice.primitive is not None
             tense += env.true_user_state() == "stressed"
             steps += 1
@@ -210,6 +212,7 @@ def personalise(policy: MaxQPolicy, profile: str, games: int, seed: int, hold: i
             task += reward - (env.relief_reward if info["relieved"] and env.reward_mode == "stage2" else 0.0)
             wrong += info["undesired"]
             heart.interaction_took(info["duration"])
+            clock += info["duration"]
             done = terminated or truncated
         policy.end_game("sim", completed=terminated)
         choices.append(preferred_family(policy, user))

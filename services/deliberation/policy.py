@@ -32,6 +32,9 @@ class Situation:
         after_round: For ``flipped_back`` and ``removed``: the round (``round_matched`` or
             ``round_mismatched``) the person followed up before the robot had reacted to it, so
             that this one reaction answers both; else None.
+        world_s: World time when it is decided (the game clock, seconds): the learned policy
+            discounts the interaction it ends by the time it took, as stage 1 learned; None:
+            not known (then an interaction counts as :data:`UNTIMED_INTERACTION_S`).
     """
 
     trigger: str
@@ -46,6 +49,13 @@ class Situation:
     robot: str = ""
     arousal_rise_bpm: float | None = None
     after_round: str | None = None
+    world_s: float | None = None
+
+
+UNTIMED_INTERACTION_S = 7.5
+"""What an interaction counts as, in seconds, when its situations carry no time: the simulated
+task's mean (7.48 s over 100 games of a random robot: a robot line, the person's think time and
+move)."""
 
 
 @dataclass(frozen=True)

@@ -236,3 +236,21 @@ def test_a_described_state_is_parsed_or_refused_by_name() -> None:
                       ("last_robot", ["start"]), ("user_state", None)):
         with pytest.raises(ValueError, match=name):
             parse_state({name: bad})
+
+
+def test_stage_2_discounts_each_interaction_by_the_world_time_it_took(policy: MaxQPolicy, monkeypatch) -> None:
+    # Stage 1 learned with the interactions' real durations (gamma per second); a live update
+    # that took every interaction as 1 s pushed the person's values to another fixed point.
+    from services.deliberation.maxq.maxq import MaxQController
+
+    seen: list[float] = []
+    observe = MaxQController.observe
+
+    def spy(self, reward, next_obs, terminated, truncated, duration=1.0):
+        seen.append(duration)
+        return observe(self, reward, next_obs, terminated, truncated, duration)
+    monkeypatch.setattr(MaxQController, "observe", spy)
+    policy.begin_game("r", "ida", None)
+    for t in (0.0, 7.5, 35.5):
+        policy.choose(Situation("idle", 0, False, "neutral", robot="r", human_act="idle", world_s=t))
+    assert seen == [7.5, 28.0]
