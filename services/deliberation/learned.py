@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import sys
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -191,17 +192,23 @@ def train_stage1(settings: LearnedPolicySettings, seed: int, episodes: int | Non
     return refresh_root_values(agent, seed, episodes=refresh_episodes)
 
 
+TASK_SOURCES = tuple(sorted(Path(sys.modules[MemoryGameAssistEnv.__module__].__file__ or "").parent.glob("*.py")))
+"""The simulator's source files (``services/deliberation/task/*.py``), part of the stage-1 cache
+key: a policy trained on other dynamics is not reused (a comment changed retrains too)."""
+
+
 def stage1_training_key(settings: LearnedPolicySettings, seed: int) -> str:
     """A short hash of everything a stage-1 policy trained here depends on.
 
-    The task graph, the stage-1 hyper-parameters, the budget, the seed, and the user and error
-    models it is trained against: a cached policy is reused only if all of them are unchanged.
+    The task graph, the stage-1 hyper-parameters, the budget, the seed, the user and error
+    models it is trained against and the simulator's code (:data:`TASK_SOURCES`: its rewards,
+    durations and dynamics): a cached policy is reused only if all of them are unchanged.
     """
     h = hashlib.sha256()
     h.update(memory_game_graph().graph_hash().encode())
     h.update(json.dumps([stage1_hparams(settings).to_dict(), settings.stage1_episodes, seed,
                          REFRESH_EPISODES, REFRESH_EPSILON], sort_keys=True).encode())
-    for f in (USER_MODEL_FILE, ERROR_MODELS_FILE):
+    for f in (USER_MODEL_FILE, ERROR_MODELS_FILE, *TASK_SOURCES):
         h.update(f.read_bytes())
     return h.hexdigest()[:12]
 

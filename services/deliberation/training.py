@@ -195,9 +195,11 @@ policy 17 per game on the learning benchmark's test games (49.8 to 32.6; ``docs/
 "The refresh, measured as deployed"), with ``personalisation_games`` 1.0 either way."""
 REFRESH_EPSILON = 0.3
 """The Root's exploration in :func:`refresh_root_values` (the on-line stage's)."""
-REFRESH_SEED_BASE = 3_000_000
-"""The refresh games' environment is seeded with this plus the learner's seed (disjoint from the
-training seeds and from the evaluation games, ``1_000_000 + k`` and ``2_000_000 + k``)."""
+REFRESH_SEED_BASE = 6_000_000
+"""The refresh games' environment is seeded with this plus the learner's seed: disjoint from the
+training seeds, the evaluation and sweep games (``1_000_000 + k``, ``2_000_000 + k``) and the
+learning benchmark's test and further games (``3_000_000 + k`` to ``5_000_000 + k``; it was
+``3_000_000``, which overlapped the test games while the refresh ran)."""
 FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02, gamma=0.99)
 """Flat Q-learning's stage-1 hyper-parameters."""
 

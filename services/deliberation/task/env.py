@@ -192,7 +192,8 @@ class MemoryGameAssistEnv(gym.Env):
 
     def _respond(self, kind: str) -> str:
         p = self._p
-        if p.question is not None and self._rng.random() < self.um.repeat_question:
+        repeat = p.question is not None and self._rng.random() < self.um.repeat_question
+        if repeat:
             act = p.question
         else:
             p.question = None
@@ -207,10 +208,10 @@ class MemoryGameAssistEnv(gym.Env):
                 act = self._board_move()
             elif (act == "ask_identify" and p.face_up == 0) or (act == "ask_localise" and p.face_up == 2):
                 act = "ask_help"
-        self._apply(act)
+        self._apply(act, repeat=repeat)
         return act
 
-    def _apply(self, act: str) -> None:
+    def _apply(self, act: str, repeat: bool = False) -> None:
         p, um, rng = self._p, self.um, self._rng
         aff = um.affect
         p.stress *= aff.stress_decay
@@ -244,7 +245,9 @@ class MemoryGameAssistEnv(gym.Env):
             self.stats["questions"] += 1
             p.question = act
             remaining = max(1, 2 * (N_PAIRS - p.pairs))
-            if act in ("ask_recall", "ask_localise"):
+            if repeat:
+                pass  # the same question again: what the robot remembers of that card is unchanged
+            elif act in ("ask_recall", "ask_localise"):
                 p.answer_known = rng.random() < min(1.0, um.seen_factor * p.seen / remaining)
             else:
                 p.answer_known = True

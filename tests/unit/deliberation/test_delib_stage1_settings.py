@@ -79,3 +79,16 @@ def test_brian_train_defaults_to_the_stage1_budget() -> None:
     from services.deliberation.cli import train
 
     assert inspect.signature(train).parameters["episodes"].default == MAXQ_STAGE1_EPISODES
+
+
+def test_the_stage1_cache_key_covers_the_simulators_code(tmp_path, monkeypatch) -> None:
+    import services.deliberation.learned as learned
+
+    assert any(p.name == "env.py" for p in learned.TASK_SOURCES)
+    assert all(p.is_absolute() for p in learned.TASK_SOURCES)  # wherever the process runs from
+    fake = tmp_path / "env.py"
+    fake.write_text("REWARD = -1\n")
+    monkeypatch.setattr(learned, "TASK_SOURCES", (fake,))
+    before = learned.stage1_training_key(learned.LearnedPolicySettings(), 0)
+    fake.write_text("REWARD = -2\n")  # other dynamics: a cached policy must not be reused
+    assert learned.stage1_training_key(learned.LearnedPolicySettings(), 0) != before

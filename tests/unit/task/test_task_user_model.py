@@ -91,6 +91,17 @@ def test_an_unanswered_question_is_repeated_at_the_models_rate() -> None:
     assert abs(repeats / 400 - 0.6) < 4 * (0.6 * 0.4 / 400) ** 0.5
 
 
+@pytest.mark.parametrize("known", [True, False])
+def test_a_repeated_question_keeps_whether_the_robot_knows_its_answer(known: bool) -> None:
+    # The same question about the same card: what the robot remembers has not changed.
+    model = user_model(bigram={k: {a: (1.0 if a == "move" else 0.0) for a in ACTIONS} for k in ROBOT_KINDS},
+                       repeat_question=1.0)
+    for seed in range(60):
+        env = situation(MemoryGameAssistEnv(user_model=model), seed=seed, question="ask_recall", answer_known=known)
+        assert env.step(A["instruct_flip_cards"])[4]["person_act"] == "ask_recall"
+        assert env._p.answer_known is known, seed
+
+
 def test_the_fitter_recovers_a_known_table_from_logs_the_env_generated(tmp_path: Path) -> None:
     model = user_model(bigram=TABLE, repeat_question=0.0)
     log = tmp_path / "log.jsonl"
