@@ -41,7 +41,7 @@ __all__ = ["ALGORITHM", "FLAT_SPEC_SCHEMA", "FlatQAgent", "FlatQController", "Fl
 ALGORITHM = "flat-q"
 """Algorithm label written into saved tables."""
 
-FLAT_SPEC_SCHEMA = "brian.maxq.flat-q-spec/1"
+FLAT_SPEC_SCHEMA = "brian.maxq.flat-q-spec/2"
 """Label of the structure hashed by :meth:`FlatQAgent.graph_hash`."""
 
 # A visit of the flat learner is one decision; this is the single node name it counts under.
@@ -109,6 +109,9 @@ class FlatQAgent:
         state_key: Maps an observation to its table key (canonicalised afterwards); the
             identity by default, as flat Q-learning has no abstraction.
         state_key_id: Version label of ``state_key``; part of :meth:`graph_hash`.
+        observation_id: What the observations are (:meth:`observation_label` of the
+            environment; :meth:`for_env` sets it); part of :meth:`graph_hash`, so tables of
+            another environment or observation layout are refused on loading.
 
     Raises:
         ValueError: If ``n_actions`` is not positive, or a custom ``state_key`` keeps the
@@ -124,6 +127,7 @@ class FlatQAgent:
         action_start: int = 0,
         state_key: Callable[[Any], Hashable] = canonical_state,
         state_key_id: str = IDENTITY_ABSTRACTION_ID,
+        observation_id: str = "",
     ) -> None:
         if n_actions <= 0:
             raise ValueError(f"n_actions must be positive, got {n_actions}")
@@ -135,6 +139,7 @@ class FlatQAgent:
         self._rng = np.random.default_rng(self._seed)
         self._state_key = state_key
         self._state_key_id = state_key_id
+        self._observation_id = observation_id
         self._q: dict[tuple[StateKey, int], float] = {}
         self._episodes = 0
         self._decisions = 0
@@ -157,7 +162,13 @@ class FlatQAgent:
         """
         check_discrete_actions(env)
         space = env.action_space
+        kwargs.setdefault("observation_id", cls.observation_label(env))
         return cls(int(space.n), hparams, seed, action_start=int(space.start), **kwargs)
+
+    @staticmethod
+    def observation_label(env: gym.Env) -> str:
+        """The environment's class and observation space, as :meth:`graph_hash` records them."""
+        return f"{type(env.unwrapped).__name__}:{env.observation_space!r}"
 
     # -- properties ----------------------------------------------------------------------------
 
@@ -202,10 +213,11 @@ class FlatQAgent:
             "schema": FLAT_SPEC_SCHEMA,
             "actions": list(self._actions),
             "state_key_id": self._state_key_id,
+            "observation_id": self._observation_id,
         }
 
     def graph_hash(self) -> str:
-        """Returns the hash of the learner's structure (actions and state-key label).
+        """Returns the hash of the learner's structure (actions, state-key and observation labels).
 
         Plays the role of the task-graph hash when saving and loading tables.
         """

@@ -320,6 +320,7 @@ def load_flat_q(
     action_start: int = 0,
     state_key: Callable[[Any], Hashable] = canonical_state,
     state_key_id: str = IDENTITY_ABSTRACTION_ID,
+    observation_id: str = "",
 ) -> FlatQAgent:
     """Reads a :class:`FlatQAgent` saved by :func:`save_agent`.
 
@@ -329,12 +330,14 @@ def load_flat_q(
         action_start: The action space's ``start``.
         state_key: The agent's state-key function.
         state_key_id: Its version label; together with the actions it must match the file.
+        observation_id: The environment's :meth:`FlatQAgent.observation_label` (an agent made
+            with :meth:`FlatQAgent.for_env` records it); it must match the file's too.
 
     Raises:
         CorruptTablesError: If the file is damaged (names the file).
         FormatVersionError: If the format name or version is not supported.
         AlgorithmMismatchError: If the file holds MAXQ tables.
-        GraphMismatchError: If the actions or state-key label differ from the file's.
+        GraphMismatchError: If the actions, state-key or observation label differ from the file's.
     """
     where = Path(path)
     document = _read_document(where)
@@ -348,6 +351,7 @@ def load_flat_q(
             action_start=action_start,
             state_key=state_key,
             state_key_id=state_key_id,
+            observation_id=observation_id,
         )
 
     agent = _structured(where, build_empty)

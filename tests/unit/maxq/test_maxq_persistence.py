@@ -95,11 +95,19 @@ def test_flat_q_round_trip(tmp_path: Path) -> None:
     flat = FlatQAgent.for_env(env, seed=SEED)
     for episode in range(10):
         flat.train_episode(env, seed=SEED if episode == 0 else None)
-    loaded = load_flat_q(save_agent(flat, tmp_path / "flat.json.gz"), 4)
+    label = FlatQAgent.observation_label(env)
+    loaded = load_flat_q(save_agent(flat, tmp_path / "flat.json.gz"), 4, observation_id=label)
     assert loaded.q_table == flat.q_table and loaded.hparams == flat.hparams
     assert loaded.episodes_trained == flat.episodes_trained and loaded.visits == flat.visits
     with pytest.raises(GraphMismatchError):
-        load_flat_q(tmp_path / "flat.json.gz", 5)
+        load_flat_q(tmp_path / "flat.json.gz", 5, observation_id=label)
+
+
+def test_flat_q_tables_of_another_environment_with_as_many_actions_are_refused(tmp_path: Path) -> None:
+    short, longer = FetchCorridorEnv(LENGTH), FetchCorridorEnv(LENGTH + 5)
+    path = save_agent(FlatQAgent.for_env(short, seed=SEED), tmp_path / "flat.json.gz")
+    with pytest.raises(GraphMismatchError):
+        load_flat_q(path, 4, observation_id=FlatQAgent.observation_label(longer))
 
 
 def test_a_file_for_another_graph_is_refused_naming_both_hashes(tmp_path: Path) -> None:
