@@ -12,23 +12,7 @@ from common.messages.vision import CardEvent, CellObservation
 from services.vision.config import VisionConfig
 from services.vision.service import VisionService
 from services.vision.tracker import BoardEvent, BoardTracker
-
-
-def board(up: dict[int, str] | None = None, empty: tuple[int, ...] = (),
-          occluded: tuple[int, ...] = ()) -> list[CellObservation]:
-    """16 observations: face down unless listed."""
-    up = up or {}
-    out = []
-    for i in range(N_CELLS):
-        if i in occluded:
-            out.append(CellObservation(state="occluded", confidence=0.0))
-        elif i in up:
-            out.append(CellObservation(state="face_up", face=up[i], confidence=0.9))
-        elif i in empty:
-            out.append(CellObservation(state="empty", confidence=0.9))
-        else:
-            out.append(CellObservation(state="face_down", confidence=0.9))
-    return out
+from tests.unit.vision.test_vision_tracker_grouping import frame as board
 
 
 def feed(t: BoardTracker, frames: list[list[CellObservation]]) -> list[tuple[str, tuple[int, ...]]]:
