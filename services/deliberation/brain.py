@@ -198,7 +198,7 @@ class RobotBrain:
             # Not begun after all (the store failed): the robot stays free for the next start.
             self.game = None
             self.host.policy_abandon(self.robot)
-            self._forget_stored_game()
+            self._forget_stored_game(user if record is None else None)
             self.host.publish(topics.DELIB_GAME, GameEvent(event="ended", game_id=game_id, user_id=user,
                                                            reason=f"could not begin: {type(exc).__name__}"))
             raise
@@ -414,11 +414,15 @@ class RobotBrain:
         assert g is not None
         self.host.commit(g.user_id, [], {}, self.snapshot())
 
-    def _forget_stored_game(self) -> None:
-        """Clear the stored game of a start that failed after it was stored (best effort: the
-        store has just failed; a game left there is resumed after a restart, and can be stopped)."""
+    def _forget_stored_game(self, new_person: str | None) -> None:
+        """Clear the stored game of a start that failed after it was stored, and the person if
+        that start made them (best effort: the store has just failed; a game left there is
+        resumed after a restart, and can be stopped)."""
         try:
-            self.host.store.clear_game(self.robot)
+            if new_person is not None:
+                self.host.store.delete(new_person)  # their row and the game with it
+            else:
+                self.host.store.clear_game(self.robot)
         except Exception as exc:  # noqa: BLE001 - the start's own failure is the one to report
             log.warning("%s: the failed start's stored game could not be cleared: %s", self.robot, exc)
 

@@ -192,9 +192,11 @@ def train_stage1(settings: LearnedPolicySettings, seed: int, episodes: int | Non
     return refresh_root_values(agent, seed, episodes=refresh_episodes)
 
 
-TASK_SOURCES = tuple(sorted(Path(sys.modules[MemoryGameAssistEnv.__module__].__file__ or "").parent.glob("*.py")))
-"""The simulator's source files (``services/deliberation/task/*.py``), part of the stage-1 cache
-key: a policy trained on other dynamics is not reused (a comment changed retrains too)."""
+TASK_SOURCES = (*sorted(Path(sys.modules[MemoryGameAssistEnv.__module__].__file__ or "").parent.glob("*.py")),
+                Path(sys.modules[refresh_root_values.__module__].__file__ or ""))
+"""The simulator's and the training code's source files (``services/deliberation/task/*.py``,
+``training.py``: dynamics, rewards, the refresh and its seeds), part of the stage-1 cache key: a
+policy trained by other code is not reused (a changed comment retrains too)."""
 
 
 def stage1_training_key(settings: LearnedPolicySettings, seed: int) -> str:

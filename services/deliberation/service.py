@@ -201,12 +201,13 @@ class DeliberationService(Service):
     def game_request(self, req: GameRequest, env: Envelope | None) -> GameReply:
         """Start, stop or inspect this robot's game."""
         user_id = _storable(req.user_id)
-        if req.op == "start":
-            user = user_id or "guest"
+        if req.op == "start" and user_id is not None:
+            # One person, one game: two would learn into one set of values at once. Anonymous
+            # games ("guest") are not one person: they share the guest's values, as before.
             elsewhere = [r for r, b in self.brains.items()
-                         if r != self.current_robot and b.game is not None and b.game.user_id == user]
-            if elsewhere:  # one person, one game: two would learn into one set of values at once
-                raise ServeError("busy", f"{user} is playing on {', '.join(elsewhere)}")
+                         if r != self.current_robot and b.game is not None and b.game.user_id == user_id]
+            if elsewhere:
+                raise ServeError("busy", f"{user_id} is playing on {', '.join(elsewhere)}")
         return self._brain().request(req.op, user_id)
 
     @serve(topics.DELIB_POLICY_Q, inline=True)

@@ -49,6 +49,9 @@ class Store:
     def clear_game(self, robot: str) -> None:
         pass
 
+    def delete(self, user: str) -> bool:
+        return False
+
 
 class Host:
     """What RobotBrain uses of DeliberationService, recorded.

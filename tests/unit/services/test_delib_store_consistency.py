@@ -241,3 +241,27 @@ def test_a_game_killed_before_its_greeting_greets_after_the_restart(make) -> Non
     assert g is not None and g.user_id == "ann"
     assert [type(m).__name__ for m in svc2.sent if type(m).__name__ == "BehaviourCommand"]
     assert svc2.sent[-1].behaviour == "greet"
+
+
+def test_a_new_persons_start_whose_greeting_fails_leaves_them_unknown(make) -> None:
+    svc = make()
+    real = svc.store.commit_update
+    calls = []
+
+    def second_fails(*args, **kwargs):  # the game is stored (and the person made), then the greeting fails
+        calls.append(1)
+        if len(calls) == 2:
+            raise StoreError("users.sqlite3: commit failed: disk full")
+        return real(*args, **kwargs)
+    svc.store.commit_update = second_fails  # type: ignore[method-assign]
+    with pytest.raises(StoreError):
+        on(svc).request("start", "zed")
+    assert svc.store.load("zed") is None and svc.store.active_game("r1") is None
+
+
+def test_anonymous_games_may_run_on_two_robots_at_once(make) -> None:
+    svc = make()
+    on(svc, "r1")
+    svc.game_request(GameRequest(op="start"), None)
+    on(svc, "r2")
+    assert svc.game_request(GameRequest(op="start"), None).ok  # guests are not one person
