@@ -15,10 +15,10 @@ Three confidences are computed for the best hypothesis:
   that the meaning is right.
 
 The N-best alternatives share what the best one leaves, ``1 - p(best)``, in proportion to their
-N-best mass, so their confidences are on the same scale. The hypotheses are published best first
-by the confidence in use: with ``nbest`` the best path's meaning is always first; with
-``calibrated`` or ``word_mean`` below 0.5 an alternative's share can exceed it, and then the
-alternative comes first.
+N-best mass, so their confidences are on the same scale, and never above the best one's (a
+leftover share is not an estimate of its own). The hypotheses are published best first by the
+confidence in use, the best path's meaning first: an alternative at the cap ties with it, which
+the clarifier treats as close hypotheses to confirm one by one.
 """
 
 from __future__ import annotations
@@ -244,9 +244,12 @@ def score(raw: RawResult, language: Language, calibration: Calibration, use: str
         seen.add(c.meaning)
         share = mass[c.meaning] / rest if rest > 0 else 0.0
         alt = {"calibrated": (1 - p_best) * share, "nbest": mass[c.meaning], "word_mean": (1 - conf["word_mean"]) * share}
+        # An alternative's calibrated or word-mean figure is what the decoded meaning leaves,
+        # shared out: not an estimate of its own, so it never ranks above the decoded meaning
+        # (a lone alternative to a decode at 0.25 would get 0.75 and be acted on unconfirmed).
+        alt = {k: min(v, conf[k]) for k, v in alt.items()}
         out.append(Scored(c.words, c.meaning, tuple(alt[use] for _ in c.words), alt[use], alt))
-    # best first by the confidence published: an alternative can outweigh the decoded meaning
-    # (its synonyms' mass summed, or the lattice preferring it); the sort is stable, so on a
-    # tie the decoded meaning stays first
+    # best first by the confidence published; the sort is stable, so on a tie (an alternative
+    # at the cap) the decoded meaning stays first
     out.sort(key=lambda h: -h.confidence)
     return Scoring(tuple(out[:max(1, n_best)]), False, None, named)

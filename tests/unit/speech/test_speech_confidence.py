@@ -72,10 +72,26 @@ def test_hypotheses_are_best_first_by_the_published_confidence(use) -> None:
     confs = [h.confidence for h in s.hypotheses]
     assert confs == sorted(confs, reverse=True), [(h.meaning, h.confidence) for h in s.hypotheses]
     assert {h.meaning for h in s.hypotheses} >= {B2, D2}
-    if use == "nbest":
-        assert s.hypotheses[0].meaning == D2 and s.hypotheses[0].words == r.words
-    else:
-        assert s.hypotheses[0].meaning == B2 and s.hypotheses[0].words == ("what", "was", "at", "b", "two")
+    # the decoded meaning first: an alternative's calibrated or word-mean figure is a leftover
+    # share, capped at the decoded meaning's, not an estimate that could outrank it
+    assert s.hypotheses[0].meaning == D2 and s.hypotheses[0].words == r.words
+
+
+@pytest.mark.parametrize("use", ["calibrated", "word_mean"])
+def test_an_unsure_decode_with_one_alternative_is_confirmed_not_replaced_by_it(use) -> None:
+    from common.messages.speech import Hypothesis, Utterance
+    from services.deliberation.clarification import ClarificationSettings, Clarifier
+
+    r = raw("what was at d two", [("what was at d two", -0.30), ("what was at b two", -0.31)], posterior=0.5)
+    cal = Calibration(temperature=0.05, weights=(1.0,) + (0.0,) * (len(FEATURES) - 1), bias=-1.3)
+    s = score(r, LANG, cal, use=use, reject_below=0.2, n_best=3)
+    assert not s.rejected and s.hypotheses[0].meaning == D2
+    assert all(h.confidence <= s.hypotheses[0].confidence for h in s.hypotheses)
+    hyps = [Hypothesis(words=list(h.words), word_confidences=[0.5] * len(h.words), intent=h.meaning.intent,
+                       slots=dict(h.meaning.slots), confidence=h.confidence) for h in s.hypotheses]
+    out = Clarifier(ClarificationSettings()).on_utterance(Utterance(utterance_id="u", start_ns=1, end_ns=2,
+                                                                    hypotheses=hyps))
+    assert out.kind == "confirm"  # the robot asks; before, it acted on B2 at 0.75 unasked
 
 
 def test_phrasing_variants_of_another_meaning_do_not_outweigh_the_decoded_meaning() -> None:
