@@ -33,6 +33,10 @@ BACK_ANGLES = (-15.0, -10.0, -5.0, 0.0, 5.0, 10.0, 15.0)
 # Colour strength (grey levels, without the grey part) below which a colour has no direction
 # to speak of: a grey mat (or frame) is compared by the colour's size instead.
 _MIN_COLOUR = 8.0
+_GREY_SCALE = 64.0
+"""On a colourless mat the gap is the colour's size over this: with ``empty_chroma`` 0.15, a bare
+cell may carry about 10 grey levels of colour (white balance, vignetting), as the old
+chromaticity test allowed (0.05 of the channel sum, about 15 levels on a mid-grey mat)."""
 
 
 def _colour(px: np.ndarray) -> np.ndarray:
@@ -143,7 +147,7 @@ def _colour_gap(colour: np.ndarray, mat: np.ndarray) -> tuple[float, float]:
     """(direction distance, strength ratio) of ``colour`` against the mat's (see :class:`CellTests`)."""
     n_mat, n = float(np.linalg.norm(mat)), float(np.linalg.norm(colour))
     if n_mat < _MIN_COLOUR:  # a colourless mat: a colourless cell matches it
-        return float(np.linalg.norm(colour - mat)) / _MIN_COLOUR, 1.0
+        return float(np.linalg.norm(colour - mat)) / _GREY_SCALE, 1.0
     if n < _MIN_COLOUR:
         return 2.0, n / n_mat
     return float(np.linalg.norm(colour / n - mat / n_mat)), n / n_mat

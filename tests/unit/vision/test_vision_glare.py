@@ -11,7 +11,7 @@ import pytest
 
 from common.game import N_CELLS
 from services.vision.cells import _colour, _colour_gap
-from services.vision.config import RendererSettings
+from services.vision.config import RendererSettings, SiftSettings
 from services.vision.render.scene import BoardRenderer, Scene
 from tests.unit.vision.support import analyser_for, dealt
 
@@ -55,4 +55,19 @@ def test_the_colour_gap_ignores_white_light_added_and_tolerates_dimmer_light() -
 def test_a_colourless_mat_is_compared_by_the_colour_s_size() -> None:
     grey = np.zeros(3)
     assert _colour_gap(np.zeros(3), grey)[0] == 0.0
-    assert _colour_gap(np.array([20.0, -10.0, -10.0]), grey)[0] > 2.0
+    assert _colour_gap(np.array([20.0, -10.0, -10.0]), grey)[0] > 2 * SiftSettings().empty_chroma  # not the mat
+
+
+@pytest.mark.parametrize(("mat_bgr", "cell_bgr", "empty"), [
+    ((100, 100, 100), (102, 100, 98), True),   # a grey mat, white balance a little off
+    ((100, 100, 100), (101, 100, 99), True),
+    ((80, 76, 74), (81, 76, 73), True),        # a dark blue-grey mat
+    ((100, 100, 100), (90, 100, 130), False),  # something coloured on a grey mat
+    ((70, 110, 45), (72, 112, 47), True),      # the green felt
+])
+def test_a_colourless_mat_tolerates_a_few_grey_levels_of_colour(mat_bgr, cell_bgr, empty) -> None:
+
+    mat = _colour(np.array([mat_bgr], np.uint8))[0]
+    cell = _colour(np.array([cell_bgr], np.uint8))[0]
+    gap, _ = _colour_gap(cell, mat)
+    assert (gap <= SiftSettings().empty_chroma) is empty, gap
