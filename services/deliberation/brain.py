@@ -112,7 +112,7 @@ class RobotBrain:
                 "view": {"states": v.states, "known": {str(k): f for k, f in v.known.items()},
                          "pairs_found": v.pairs_found, "mismatches": v.mismatches, "rounds": v.rounds,
                          "last_round_matched": v.last_round_matched, "flipped": v.flipped,
-                         "settled": sorted(v.settled)}}
+                         "settled": sorted(v.settled), "last_round": v.last_round}}
 
     def resume(self, snap: dict[str, Any]) -> None:
         """Carry on a game that a previous run of the process left unfinished.
@@ -125,7 +125,8 @@ class RobotBrain:
             view = GameView(states=[str(s) for s in v["states"]], known={int(k): str(f) for k, f in v["known"].items()},
                             pairs_found=int(v["pairs_found"]), mismatches=int(v["mismatches"]),
                             rounds=int(v["rounds"]), last_round_matched=v["last_round_matched"],
-                            flipped=[int(c) for c in v["flipped"]], settled={int(c) for c in v.get("settled", [])})
+                            flipped=[int(c) for c in v["flipped"]], settled={int(c) for c in v.get("settled", [])},
+                            last_round=[int(c) for c in v.get("last_round", [])])
             if len(view.states) != N_CELLS:
                 raise ValueError(f"{len(view.states)} cells, not {N_CELLS}")
             game = GameSession(str(snap["game_id"]), str(snap["user_id"]), Clarifier(self.settings.clarification),

@@ -25,12 +25,21 @@ class GameView:
     """Face-up cells in the order they were turned over (the last is the card in hand)."""
     settled: set[int] = field(default_factory=set)
     """Face-up cells whose round is over (matched or mismatched): not part of the next round."""
+    last_round: list[int] = field(default_factory=list)
+    """The cells of the round that ended last, until the next round's first card is turned."""
+
+    @property
+    def believed_up(self) -> list[int]:
+        """Every cell believed face up, in the order they were turned over."""
+        up = [c for c in self.flipped if self.states[c] == "face_up"]
+        return up + [i for i, s in enumerate(self.states) if s == "face_up" and i not in up]
 
     @property
     def face_up(self) -> list[int]:
-        """Cells believed face up, in the order they were turned over."""
-        up = [c for c in self.flipped if self.states[c] == "face_up"]
-        return up + [i for i, s in enumerate(self.states) if s == "face_up" and i not in up]
+        """The cards in play, in the order they were turned over: the round under way, or the one
+        that just ended. A card of an older round still believed up (one card of a removal
+        vision did not see) is left out: the person has moved on from it."""
+        return [c for c in self.believed_up if c not in self.settled or c in self.last_round]
 
     @property
     def face_up_match(self) -> bool:
@@ -60,17 +69,21 @@ class GameView:
                     self.known[cell] = face
             # The round is the cards turned up since the last one ended: a card left face up by
             # a removal vision did not see is no part of it.
-            up = [c for c in self.face_up if c not in self.settled]
+            up = [c for c in self.believed_up if c not in self.settled]
+            if len(up) == 1:
+                self.last_round = []  # a new round: the last one's cards are out of play
             if len(up) == 2 and not self._same_face(up):
                 self.rounds += 1
                 self.mismatches += 1
                 self.last_round_matched = False
                 self.settled.update(up)
+                self.last_round = up
                 return "mismatched"
         elif ev.event == "pair_matched":
             self.rounds += 1
             self.last_round_matched = True
             self.settled.update(ev.cells)
+            self.last_round = list(ev.cells)
             return "matched"
         elif ev.event == "cards_flipped_back":
             for cell in ev.cells:

@@ -207,3 +207,20 @@ def test_a_card_left_face_up_by_an_unseen_removal_does_not_make_the_next_flip_a_
                    board=table._board(), frame_ns=0)
     assert table.view.apply(ev) == "mismatched"  # the new round's second card
     assert table.view.rounds == 2 and table.view.mismatches == 1
+
+
+def test_the_cards_in_play_leave_out_a_card_an_unseen_removal_left_up() -> None:
+    # What the policy's situation and the second-card timer read: the round, not the stale card.
+    table = Table({0: "cat", 1: "cat", 2: "sun", 3: "sun"})
+    table.flip(0)
+    table.flip(1)
+    table.states[0] = "empty"
+    table._event("pair_removed", [0], ["cat"])  # cell 1 still believed up
+    assert table.view.face_up == [1]  # the round that just ended: still in play until the next
+    table.states[2] = "face_up"
+    table._event("card_flipped_up", [2], ["sun"])
+    assert table.view.face_up == [2] and table.view.believed_up == [1, 2]
+    table.states[3] = "face_up"
+    assert table._event("card_flipped_up", [3], ["sun"]) is None
+    assert table._event("pair_matched", [2, 3], ["sun", "sun"]) == "matched"
+    assert table.view.face_up == [2, 3] and table.view.face_up_match

@@ -72,6 +72,7 @@ def test_the_cards_of_a_finished_round_stay_out_of_the_next_after_a_restart() ->
     assert sorted(saved[-1]["view"]["settled"]) == [0, 1]
     brain, _ = restarted(saved[-1])
     assert brain.game is not None and brain.game.view.settled == {0, 1}
+    assert sorted(brain.game.view.last_round) == [0, 1] and sorted(brain.game.view.face_up) == [0, 1]
     old = dict(saved[-1])
     old["view"] = {k: v for k, v in old["view"].items() if k != "settled"}  # saved by an older version
     brain, _ = restarted(old)
