@@ -27,6 +27,7 @@ import zenoh
 
 from common.config import ZenohSettings
 from common.messages.base import DecodeError, Envelope, Message, decode, encode
+from common.messages.fields import MAX_REASON_CHARS, MAX_TEXT_CHARS
 from common.messages.system import ErrorReply
 from common.topics import Priority, Queryable, Topic
 
@@ -119,19 +120,23 @@ class Inbox:
             return self._arrived - self._settled
 
     def get(self, timeout: float | None) -> InboxItem | None:
-        """The next item, or None after ``timeout`` seconds (None = wait forever)."""
+        """The next item, or None after ``timeout`` seconds (None = wait forever) or a :meth:`wake`."""
         try:
             item = self._q.get(timeout=timeout)
         except queue.Empty:
             return None
+        if item.kind == "wake":
+            return None  # not an item: nothing to settle
         if item.kind == "latest":
             with self._lock:
                 return self._latest.pop(item.key)
         return item
 
     def wake(self) -> None:
-        """Wake a waiting consumer with a no-op item."""
-        self.put(InboxItem("call", "", fn=lambda: None))
+        """Wake a waiting consumer (:meth:`get` returns None). Takes no lock, so a signal handler
+        may call it while the same thread is inside :meth:`put` or :meth:`get`
+        (``SimpleQueue.put`` is reentrant)."""
+        self._q.put(InboxItem("wake", ""))
 
     def __len__(self) -> int:
         return self._q.qsize()
@@ -151,25 +156,39 @@ class Request:
     answered: bool = field(default=False)
 
     def reply(self, msg: Message) -> None:
-        """Answer with ``msg`` (JSON text instead of msgpack if the querier asked ``?format=json``)."""
+        """Answer with ``msg`` (JSON text instead of msgpack if the querier asked ``?format=json``);
+        a reply that cannot be built is answered with an ``internal`` error instead."""
         if self.answered:
+            return
+        try:
+            if not isinstance(msg, self._reply_model):
+                raise TypeError(f"the handler returned {type(msg).__name__}, not {self._reply_model.__name__}")
+            if self.want_json:
+                payload: Any = json.dumps(msg.model_dump(mode="json"))
+            else:
+                corr = self.envelope.corr if self.envelope else None
+                payload = encode(msg, src=self._bus.name, seq=self._bus.next_seq(), corr=corr)
+        except Exception as exc:  # noqa: BLE001 - the querier is told, never left to time out
+            self.error("internal", f"the reply could not be built: {type(exc).__name__}: {exc}")
             return
         self.answered = True
         try:
             if self.want_json:
-                self._query.reply(self._query.key_expr, json.dumps(msg.model_dump(mode="json")))
+                self._query.reply(self._query.key_expr, payload)
             else:
-                corr = self.envelope.corr if self.envelope else None
-                payload = encode(msg, src=self._bus.name, seq=self._bus.next_seq(), corr=corr)
                 self._query.reply(self._query.key_expr, payload, encoding=encoding_for(type(msg)))
         finally:
             self._query.drop()
 
     def error(self, code: str, message: str) -> None:
-        """Answer with an error reply (a query never gets silence)."""
+        """Answer with an error reply (a query never gets silence); a message longer than the
+        reply holds is cut, a code longer than a reason is cut too."""
         if self.answered:
             return
         self.answered = True
+        code = code[:MAX_REASON_CHARS]
+        if len(message) > MAX_TEXT_CHARS:
+            message = message[: MAX_TEXT_CHARS - 1] + "…"
         err = ErrorReply(code=code, message=message)
         try:
             if self.want_json:

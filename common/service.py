@@ -172,6 +172,7 @@ class Service:
         self._handling = threading.RLock()
         self._inline_ok = False  # from the end of a successful start until stop begins
         self._started_ns = 0
+        self._started_mono = time.monotonic()
         self._log_counts: Counter[str] = Counter()
 
     # -- hooks for subclasses ------------------------------------------------------------------
@@ -286,7 +287,7 @@ class Service:
                 self.peers_alive.update({self.peer_key(s, robot): False for s in self.watches})
                 self.bus.watch_liveliness(liveliness_pattern(robot), self._inbox)
         with self._handling:  # no inline answer before on_start has run
-            self._started_ns = time.time_ns()
+            self._started_ns, self._started_mono = time.time_ns(), time.monotonic()
             self.state = "active"
             for robot in self.robots():
                 self.bus.declare_token(liveliness_key(robot, self.name))
@@ -348,6 +349,9 @@ class Service:
             with self._handling:
                 try:
                     self._dispatch(item)
+                except Exception:  # noqa: BLE001 - one bad item must not end the service's loop
+                    self.counters["handler_errors"] += 1
+                    log.exception("%s: an inbox item (%s %s) could not be handled", self.name, item.kind, item.key)
                 finally:
                     self._inbox.settle()
 
@@ -381,7 +385,9 @@ class Service:
             if t.cancelled:
                 continue
             if t.period is not None:
-                t.deadline = max(t.deadline + t.period, now)
+                t.deadline += t.period
+                if t.deadline <= now:  # late by more than a period: skip the missed ticks, never fire twice
+                    t.deadline = now + t.period
                 heapq.heappush(self._timers, t)
             self._safe(t.fn)
 
@@ -475,7 +481,7 @@ class Service:
             pid=os.getpid(),
             state=self.state,
             started_ns=self._started_ns,
-            uptime_s=(time.time_ns() - self._started_ns) / 1e9,
+            uptime_s=time.monotonic() - self._started_mono,  # not the wall clock, which may step
             backends=self.backends(),
             config=self.config.redacted(),
             counters=dict(self.counters),
@@ -490,8 +496,10 @@ class Service:
 
 def _chain(a: Callable[[Message, Envelope], None], b: Callable[[Message, Envelope], None]) -> Callable[..., None]:
     def both(msg: Message, env: Envelope) -> None:
-        a(msg, env)
-        b(msg, env)
+        try:
+            a(msg, env)
+        finally:
+            b(msg, env)  # the second handler gets the message even if the first failed
 
     return both
 
