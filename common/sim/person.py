@@ -174,6 +174,7 @@ class SimulatedPerson:
         self._phase = _Phase.ROUND
         self._pause_kind = ""
         self._question: Utterance | None = None  # the question of the current round, if any
+        self._last_said: Utterance | None = None  # what a "did you say ...?" or "say again" is about
         self._asked_this_round = False
         self._intended_second: int | None = None
         self._t_first = start_time
@@ -438,13 +439,14 @@ class SimulatedPerson:
         elif action == "ask":
             assert plan.utterance is not None
             self._say(plan.utterance, t)
-            self._question = plan.utterance
+            self._question = self._last_said = plan.utterance
             self._questions[plan.utterance.intent] += 1
             self._phase = _Phase.WAITING
             self._plan = _Plan(t + self._p.help_answer_timeout_s, "give_up_waiting")
         elif action == "say_pause":
             assert plan.utterance is not None
             self._say(plan.utterance, t)
+            self._last_said = plan.utterance  # "I'm done" can be confirmed or asked again too
             self._phase = _Phase.PAUSED
             self._pause_kind = plan.utterance.intent
             self._counts[self._pause_kind] += 1
@@ -494,7 +496,7 @@ class SimulatedPerson:
         self._phase = _Phase.ROUND
         if fresh:
             self._asked_this_round = False
-            self._question = None
+            self._question = self._last_said = None
             self._intended_second = None
             r = rng.random()
             if r < p.done_prob + p.break_prob:
@@ -677,8 +679,8 @@ class SimulatedPerson:
             self._use_help(act, now, end)
         elif b == "clarify.confirm":
             self._answer_confirmation(act, end)
-        elif b == "clarify.repeat" and self._question is not None:
-            q = self._question
+        elif b == "clarify.repeat" and self._last_said is not None:
+            q = self._last_said
             again = make_utterance(q.intent, q.slots, self._rng, self._faces)
             self._queue_reply(
                 _Plan(end + self._p.reply_delay_s.sample(self._rng), "repeat", utterance=again)
@@ -710,7 +712,7 @@ class SimulatedPerson:
             self._resume(now, delay=self._reaction_end(end) - now)
 
     def _answer_confirmation(self, act: RobotAct, end: float) -> None:
-        truth = self._question is not None and _confirms(act, self._question)
+        truth = self._last_said is not None and _confirms(act, self._last_said)
         if self._rng.random() >= self._p.answer_accuracy:
             truth = not truth
         reply = make_utterance("yes" if truth else "no", {}, self._rng, self._faces)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
+import signal
 import tempfile
+import threading
 import time
 from pathlib import Path
 from unittest import mock
@@ -151,9 +154,22 @@ def prepare_stage1(profile: str | None, env: dict[str, str], console: Console) -
     console.print(f"stage-1 policy trained in {time.monotonic() - t0:.0f} s, cached in {path}")
 
 
+DEMO_GAME_WORLD_S = 1000.0
+"""World seconds the demo allows a game by default (simulated games take 130-260)."""
+
+
+def _exit_on(signum: int, _frame: object) -> None:
+    # SIGTERM or SIGHUP (a closed terminal) end the demo as Ctrl-C does: through its finally,
+    # which stops the services (they run in sessions of their own, so no signal reaches them).
+    raise SystemExit(128 + signum)
+
+
 def run_demo(profile: str | None, time_scale: float, seed: int, person: str, timeout: float,
              log_dir: Path | None, console: Console) -> int:
     """Run the demo; 0 when a whole game was played and everything stopped cleanly."""
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, _exit_on)
     base = load_config(ServiceConfig, "tool", profile=profile)
     port = free_base_port(base.network.host)
     env = {
@@ -166,8 +182,11 @@ def run_demo(profile: str | None, time_scale: float, seed: int, person: str, tim
     if profile:
         env["BRIAN_PROFILE"] = profile
     logs = log_dir or Path(tempfile.mkdtemp(prefix="brian-demo-"))
-    # The demo's simulated person gets a store of their own, not the robot's real one.
-    env["BRIAN_DELIBERATION__STORE_FILE"] = str(logs / "users.sqlite3")
+    # The demo's simulated person gets a store of their own, not the robot's real one, and a new
+    # one every run: a game left in it by an interrupted demo (or what the last one learned)
+    # would otherwise be resumed, or played against, by the next demo in the same log folder.
+    store_dir = Path(tempfile.mkdtemp(prefix="brian-demo-store-"))
+    env["BRIAN_DELIBERATION__STORE_FILE"] = str(store_dir / "users.sqlite3")
     robot = base.common.robot
     net = base.network.model_copy(update={"base_port": port})
     sup = Supervisor(list(SERVICES), env=env, log_dir=logs, restart=False)
@@ -195,6 +214,10 @@ def run_demo(profile: str | None, time_scale: float, seed: int, person: str, tim
                 return 1
             deadline = started + timeout
             while tr.ended is None and time.monotonic() < deadline:
+                dead = sorted(n for n, c in sup.children.items() if c.proc is None)
+                if dead:
+                    console.print(f"[red]{', '.join(dead)} exited during the game (see {logs})[/red]")
+                    break
                 item = inbox.get(timeout=0.5)
                 if item is None:
                     continue
@@ -205,14 +228,19 @@ def run_demo(profile: str | None, time_scale: float, seed: int, person: str, tim
                     continue
                 tr.show(item.key, msg)
             if tr.ended is None:
-                console.print(f"[red]the game did not finish within {timeout:.0f} s[/red]")
-                bus.query(topics.DELIB_GAME_Q, robot, GameRequest(op="stop"))
+                if time.monotonic() >= deadline:
+                    console.print(f"[red]the game did not finish within {timeout:.0f} s[/red]")
+                try:
+                    bus.query(topics.DELIB_GAME_Q, robot, GameRequest(op="stop"))
+                except QueryError as exc:
+                    console.print(f"[red]could not stop the game: {exc}[/red]")
             else:
                 stats = tr.ended.stats
                 console.print(f"\n[bold]game over[/bold] ({tr.ended.reason}): {stats}; game {reply.game_id}")
                 code = 0 if tr.ended.reason == "all pairs found" else 1
     finally:
         codes = sup.stop()
+        shutil.rmtree(store_dir, ignore_errors=True)
         bad = {n: c for n, c in codes.items() if c != 0}
         console.print(f"stopped all services in {time.monotonic() - started:.1f} s total"
                       + (f"; [red]unclean exits {bad}[/red]" if bad else ", all exited cleanly"))

@@ -134,16 +134,19 @@ def up(
 @app.command()
 def demo(
     profile: ProfileOpt = None,
-    time_scale: Annotated[float, typer.Option(help="World seconds per wall second")] = 8.0,
-    seed: Annotated[int, typer.Option(help="Seed of the simulated person and every service")] = 0,
+    time_scale: Annotated[float, typer.Option(min=0.1, max=100.0, help="World seconds per wall second")] = 8.0,
+    seed: Annotated[int, typer.Option(help="Seed of the deal, the simulated person and every service (the "
+                                           "processes run in real time, so two games can part ways)")] = 0,
     person: Annotated[str, typer.Option(help="Simulated person profile")] = "default",
-    timeout: Annotated[float, typer.Option(help="Give up after this many wall seconds")] = 110.0,
+    timeout: Annotated[Optional[float], typer.Option(min=1.0, help="Give up after this many wall seconds "
+                                                      "(default: 60 plus 1,000 world seconds of game)")] = None,
     log_dir: Annotated[Optional[Path], typer.Option(help="Keep the services' logs here")] = None,
 ) -> None:
     """Start everything, play one whole game with a simulated person, print the transcript, stop."""
-    from services.cli.demo import run_demo
+    from services.cli.demo import DEMO_GAME_WORLD_S, run_demo
 
-    code = run_demo(profile=profile, time_scale=time_scale, seed=seed, person=person, timeout=timeout,
+    limit = timeout if timeout is not None else 60.0 + DEMO_GAME_WORLD_S / time_scale
+    code = run_demo(profile=profile, time_scale=time_scale, seed=seed, person=person, timeout=limit,
                     log_dir=log_dir, console=console)
     raise typer.Exit(code)
 

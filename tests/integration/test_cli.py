@@ -77,3 +77,56 @@ def test_brian_run_refuses_an_unknown_service_by_listing_the_valid_ones() -> Non
     res = subprocess.run([*BRIAN, "run", "teleporter"], capture_output=True, text=True, timeout=30)
     assert res.returncode == 2
     assert "valid: vision, speech, physio, deliberation, actuation, sim" in res.stderr
+
+
+def _processes_on(port: int) -> list[int]:
+    """Pids of processes started with ``BRIAN_NETWORK__BASE_PORT=port`` (this demo's services)."""
+    marker = f"BRIAN_NETWORK__BASE_PORT={port}".encode()
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/environ", "rb") as f:
+                    if marker in f.read().split(b"\0"):
+                        pids.append(int(d))
+            except OSError:
+                pass
+    return pids
+
+
+def test_a_demo_stopped_by_sigterm_stops_its_services_and_the_next_demo_in_that_folder_plays(
+        tmp_path, stage1_policy) -> None:
+    import re
+    import time
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("BRIAN_")}
+    env.update(COLUMNS="200", BRIAN_COMMON__DATA_DIR=str(tmp_path),
+               BRIAN_DELIBERATION__LEARNED__STAGE1_FILE=str(stage1_policy))
+    logs = tmp_path / "logs"
+    args = [*BRIAN, "demo", "--time-scale", "30", "--seed", "2", "--log-dir", str(logs)]
+    demo = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        port, seen = None, []
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            line = demo.stdout.readline()
+            if not line:
+                break
+            seen.append(line)
+            m = re.search(r"loopback ports (\d+)-", line)
+            port = int(m.group(1)) if m else port
+            if "game started" in line:
+                break
+        assert port is not None and any("game started" in x for x in seen), "".join(seen)
+        demo.send_signal(signal.SIGTERM)  # mid-game
+        assert demo.wait(timeout=60) == 128 + signal.SIGTERM
+        deadline = time.monotonic() + 15
+        while _processes_on(port) and time.monotonic() < deadline:
+            time.sleep(0.2)  # polling other processes' exit, bounded
+        assert _processes_on(port) == []  # no service left playing on its own
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+    again = subprocess.run(args, capture_output=True, text=True, timeout=150, env=env)
+    assert again.returncode == 0, again.stdout[-3000:]  # not "busy" with the game the first left
+    assert "game over (all pairs found)" in again.stdout
