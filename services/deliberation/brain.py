@@ -188,17 +188,14 @@ class RobotBrain:
         try:
             self._save_game()  # stored before it is announced: a kill from here on resumes it
         except Exception:
-            self.game = None  # not begun (the store failed): the robot stays free for the next start
-            self.host.policy_abandon(self.robot)
+            self._abandon_start()
             raise
         self.host.publish(topics.DELIB_GAME, GameEvent(event="started", game_id=game_id, user_id=user))
         log.info("%s: game %s started", self.robot, game_id)
         try:
             self._perform(Choice("greet"), trigger="game_start")  # commits the game before the greeting
         except Exception as exc:
-            # Not begun after all (the store failed): the robot stays free for the next start.
-            self.game = None
-            self.host.policy_abandon(self.robot)
+            self._abandon_start()
             self._forget_stored_game(user if record is None else None)
             self.host.publish(topics.DELIB_GAME, GameEvent(event="ended", game_id=game_id, user_id=user,
                                                            reason=f"could not begin: {type(exc).__name__}"))
@@ -414,6 +411,11 @@ class RobotBrain:
         g = self.game
         assert g is not None
         self.host.commit(g.user_id, [], {}, self.snapshot())
+
+    def _abandon_start(self) -> None:
+        """The game being started never began (the store failed): the robot stays free for the next."""
+        self.game = None
+        self.host.policy_abandon(self.robot)
 
     def _forget_stored_game(self, new_person: str | None) -> None:
         """Clear the stored game of a start that failed after it was stored, and the person if

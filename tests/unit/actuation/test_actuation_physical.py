@@ -99,12 +99,18 @@ def test_the_dryrun_driver_reports_what_was_sent_in_the_started_report(rig_facto
     assert any("head_pan" in p for p in traj)
 
 
-def test_a_gesture_cut_short_returns_to_rest_from_where_it_was_within_the_speed_limits(tmp_path) -> None:
+def waving(tmp_path) -> tuple[DryRunDriver, list[float], ActuationSettings]:
+    """A driver on a clock the test moves, just sent the default wave (shoulder to 80 deg by 1.0 s)."""
     d = driver(tmp_path)
     clock = [100.0]
     d.now = lambda: clock[0]
     s = ActuationSettings()
-    d.perform(act("wave", gesture_s=s.gestures["wave"]))  # shoulder to 80 deg by 1.0 s
+    d.perform(act("wave", gesture_s=s.gestures["wave"]))
+    return d, clock, s
+
+
+def test_a_gesture_cut_short_returns_to_rest_from_where_it_was_within_the_speed_limits(tmp_path) -> None:
+    d, clock, s = waving(tmp_path)
     clock[0] += 0.5  # cut short halfway up
     d.rest()
     back = d.sent_trajectories[-1]
@@ -119,11 +125,7 @@ def test_a_gesture_cut_short_returns_to_rest_from_where_it_was_within_the_speed_
 
 
 def test_after_a_halt_the_next_gesture_starts_from_where_the_robot_stopped(tmp_path) -> None:
-    d = driver(tmp_path)
-    clock = [100.0]
-    d.now = lambda: clock[0]
-    s = ActuationSettings()
-    d.perform(act("wave", gesture_s=s.gestures["wave"]))
+    d, clock, s = waving(tmp_path)
     clock[0] += 0.5
     d.halt()
     assert d.pose["right_shoulder"] == pytest.approx(40.0)  # held where it stopped
@@ -152,11 +154,7 @@ def test_a_gesture_its_joints_were_too_slow_to_finish_is_brought_back_to_rest(tm
 
 
 def test_after_a_halt_the_body_returns_to_rest_when_the_next_behaviour_ends(tmp_path) -> None:
-    d = driver(tmp_path)
-    clock = [100.0]
-    d.now = lambda: clock[0]
-    s = ActuationSettings()
-    d.perform(act("wave", gesture_s=s.gestures["wave"]))
+    d, clock, s = waving(tmp_path)
     clock[0] += 0.5
     d.halt()  # held where it stopped, as an emergency stop must
     assert d.pose["right_shoulder"] == pytest.approx(40.0)

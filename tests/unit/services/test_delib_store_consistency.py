@@ -169,7 +169,7 @@ def test_a_resumed_game_gives_the_policy_the_robots_last_line(make) -> None:
     assert seen and seen[0][0] != START  # not "the game has just started"
 
 
-def test_a_start_whose_greeting_cannot_be_committed_leaves_no_person_registered(make) -> None:
+def test_a_start_whose_greeting_cannot_be_committed_leaves_the_policy_with_nobody_in_play(make) -> None:
     svc = make()
     svc.store.commit_update(
         "ann", [Entry("c", "Root", "[1,2,0,true]", "Help", 99.0)], {"games": 1}, graph_hash=svc.policy.graph_hash)

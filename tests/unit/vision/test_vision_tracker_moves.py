@@ -63,12 +63,18 @@ def test_three_cards_removed_in_one_frame_pair_the_cards_of_one_face() -> None:
     assert events == [("pair_removed", (0, 5)), ("pair_removed", (1,))]
 
 
-def test_the_service_publishes_every_other_event_when_one_cannot_be_sent(monkeypatch) -> None:
+def oracle_service(monkeypatch) -> tuple[VisionService, list]:
+    """A configured vision service (oracle detector) whose published messages are recorded."""
     monkeypatch.setenv("BRIAN_VISION__DETECTOR", "oracle")
     svc = VisionService(load_config(VisionConfig, "vision", profile="test"))
     svc.configure()
-    sent = []
+    sent: list = []
     svc.publish = lambda topic, msg, corr=None: sent.append((topic, msg))
+    return svc, sent
+
+
+def test_the_service_publishes_every_other_event_when_one_cannot_be_sent(monkeypatch) -> None:
+    svc, sent = oracle_service(monkeypatch)
     bad = BoardEvent("cards_flipped_back", (0, 1, 2), ("a", "b", "c"), 0.9)  # three cells: refused
     good = BoardEvent("card_flipped_up", (4,), ("cat",), 0.9)
     monkeypatch.setattr(svc.tracker, "update", lambda obs: [bad, good])
@@ -83,11 +89,7 @@ def test_the_service_publishes_every_other_event_when_one_cannot_be_sent(monkeyp
 
 
 def test_the_service_reports_a_third_card_turned_back_without_losing_an_event(monkeypatch) -> None:
-    monkeypatch.setenv("BRIAN_VISION__DETECTOR", "oracle")
-    svc = VisionService(load_config(VisionConfig, "vision", profile="test"))
-    svc.configure()
-    sent = []
-    svc.publish = lambda topic, msg, corr=None: sent.append((topic, msg))
+    svc, sent = oracle_service(monkeypatch)
     frames = ([board()] * 5 + [board(up={0: "apple"})] * 4 + [board(up={0: "apple", 1: "bell"})] * 4
               + [board(up={0: "apple", 1: "bell", 2: "cat"})] * 4 + [board(up={1: "bell", 2: "cat"}, occluded=(0,))] * 3
               + [board(occluded=(1, 2))] + [board()] * 6)
