@@ -88,7 +88,7 @@ def _game(op: str, user: str | None, profile: str | None, config: Path | None, r
 
 @game_app.command("start")
 def game_start(
-    user: Annotated[Optional[str], typer.Option(help="The person's id (default: guest)")] = None,
+    user: Annotated[Optional[str], typer.Option(help="The person's id (default: the robot's guest, guest@ROBOT)")] = None,
     profile: ProfileOpt = None, config: ConfigOpt = None, robot: RobotOpt = None, timeout: TimeoutOpt = 5.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the reply as JSON")] = False,
 ) -> None:

@@ -52,6 +52,16 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 FIXED_TRIGGERS = ("game_start", "game_over", "clarify")
+GUEST = "guest"
+
+
+def guest_of(robot: str) -> str:
+    """The user id of whoever plays ``robot`` without a name: each robot's guest has values of
+    its own, so two anonymous games at once never learn into (or roll back) one set of values.
+    Robot ids cannot contain ``@``, so no robot's guest is another's."""
+    return f"{GUEST}@{robot}"
+
+
 _REQUEST_ACTS = {"recall": "ask_recall", "identify": "ask_identify", "localise": "ask_localise", "help": "ask_help"}
 
 
@@ -177,7 +187,7 @@ class RobotBrain:
             return GameReply(ok=True, game_id=g.game_id, message="stopped")
         if g is not None:
             raise ServeError("busy", f"game {g.game_id} is already running on {self.robot}")
-        user = user_id or "guest"
+        user = user_id or guest_of(self.robot)
         record = self.host.store.load(user)  # first: a store that fails leaves no game half begun
         game_id = uuid.uuid4().hex[:12]
         self.game = GameSession(game_id, user, Clarifier(self.settings.clarification), self.host.clock.world_s())

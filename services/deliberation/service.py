@@ -203,7 +203,7 @@ class DeliberationService(Service):
         user_id = _storable(req.user_id)
         if req.op == "start" and user_id is not None:
             # One person, one game: two would learn into one set of values at once. Anonymous
-            # games ("guest") are not one person: they share the guest's values, as before.
+            # games are each robot's own guest (guest_of), so they never share values.
             elsewhere = [r for r, b in self.brains.items()
                          if r != self.current_robot and b.game is not None and b.game.user_id == user_id]
             if elsewhere:

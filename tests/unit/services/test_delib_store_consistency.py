@@ -265,3 +265,22 @@ def test_anonymous_games_may_run_on_two_robots_at_once(make) -> None:
     svc.game_request(GameRequest(op="start"), None)
     on(svc, "r2")
     assert svc.game_request(GameRequest(op="start"), None).ok  # guests are not one person
+
+
+def test_each_robots_anonymous_player_learns_into_values_of_its_own(make) -> None:
+    """Two anonymous games at once must not share one set of values: a refused commit on one
+    robot would undo the other's learning in memory, and both would learn into one table."""
+    svc = make()
+    play(svc, user=None, robot="r1")  # type: ignore[arg-type]
+    play(svc, user=None, robot="r2")  # type: ignore[arg-type]
+    g1, g2 = on(svc, "r1").game, on(svc, "r2").game
+    assert g1 is not None and g2 is not None
+    assert (g1.user_id, g2.user_id) == ("guest@r1", "guest@r2")
+    assert svc.policy.cached_agent("guest@r1") is not svc.policy.cached_agent("guest@r2")
+    started = [m for m in svc.sent if getattr(m, "event", None) == "started"]
+    assert [m.user_id for m in started] == ["guest@r1", "guest@r2"]
+    for robot in ("r1", "r2"):
+        on(svc, robot)
+        svc.game_request(GameRequest(op="stop"), None)
+    listed = {u["user_id"] for u in svc.users_request(UsersRequest(op="list"), None).users}
+    assert {"guest@r1", "guest@r2"} <= listed and "guest" not in listed
