@@ -58,8 +58,25 @@ settle time on the default pipeline; they appear in the decisions table only. Ev
 arousal by physio's rule (its pipeline's reading, passed on) except ``fitted``: the default
 pipeline read by deliberation's fitted arousal model (:mod:`services.deliberation.arousal_model`,
 bundled parameters), which is deliberation's default (``deliberation.arousal.model``); the
-summary's ``deliberation_default`` names the row that is. The last
-line printed is one JSON object with every figure.
+summary's ``deliberation_default`` names the row that is. These rows keep the paper's fixed
+baseline (:func:`_fixed`); ``default_tracking`` and ``fitted_tracking`` are the same two with the
+tracking baseline, the pipeline's default (the same figures in games under five minutes).
+
+The baseline over long games (``docs/physio.md``, "The baseline over a long game"):
+
+- long games (rows ``long_<scenario>_<fixed|tracking>[_fitted]``, ``--long-games`` per profile):
+  the same closed loop with every person playing :data:`LONG_SLOW_PLAY` times more slowly
+  (about 20-minute games), their resting rate drifting as profiled, rising or falling 0.3 bpm/min,
+  or settling 12 bpm after sitting down (:data:`LONG_SCENARIOS`);
+- scripted sessions (``--sessions`` per profile): 26 minutes of the profiles' heart model with
+  four sustained responses (+8 to +15 bpm, 1 to 5 minutes, :data:`EPISODES_MIN`) on a flat,
+  drifting or settling resting rate, scored per response (share read high, how far the
+  baseline moved during it) and in calm;
+- ``--tracking-eval``: tracking against fixed, paired on the same seeds, on the three blocks of
+  standard games and on the long games, and the requirement for tracking to be the default
+  (:func:`_adopt_tracking`); ``--baseline-sweep``: its parameters one at a time.
+
+The last line printed is one JSON object with every figure.
 
 The fitted arousal model (``docs/physio.md``, "A fitted estimator"):
 
@@ -86,7 +103,7 @@ import statistics
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -94,6 +111,7 @@ from benchmarks._util import machine_info, percentile
 from common.game import Board
 from common.game.moves import FlipBack, RemovePair
 from common.sim import QUESTION_INTENTS, PersonProfile, RobotAct, SimulatedPerson, available_profiles, load_profile
+from common.sim.affect import HeartRateModel
 from services.deliberation.clarification import Request
 from services.deliberation.policy import RulePolicy, Situation
 from services.deliberation.config import DeliberationSettings
@@ -119,6 +137,9 @@ MAX_GAME_S = 3600.0
 
 Sensor = str  # "clip" | "perfect" | "instant"
 
+SLOW_PLAY_FIELDS = ("think_time_s", "flip_gap_s", "look_time_s", "remove_delay_s")
+"""The person's timings that :attr:`Variant.slow_play` stretches."""
+
 
 @dataclass(frozen=True)
 class Variant:
@@ -132,6 +153,12 @@ class Variant:
         note: What the row is.
         person: Changes to every person profile (a sensitivity of the person model, not a
             pipeline setting), as ``PersonProfile.with_changes`` takes them.
+        slow_play: Every person takes this many times longer to think, flip, look and take a
+            pair (the medians of ``think_time_s``, ``flip_gap_s``, ``look_time_s``,
+            ``remove_delay_s``): the long games of slow players.
+        hr_settle: ``(bpm, tau_s)``: the person's heart starts ``bpm`` above its resting rate and
+            settles to it with time constant ``tau_s`` (sitting down after walking in); added to
+            every reading.
     """
 
     name: str
@@ -139,6 +166,8 @@ class Variant:
     sensor: Sensor = "clip"
     note: str = ""
     person: tuple[tuple[str, float], ...] = ()
+    slow_play: float = 1.0
+    hr_settle: tuple[float, float] | None = None
     settle_s: float | None = None
     settle_on_high: bool | None = None
     arousal_model: str = "rule"
@@ -152,6 +181,15 @@ class Variant:
         return make_estimator(ArousalSettings(model=self.arousal_model))
 
 
+def _fixed(**changes: Any) -> PipelineConfig:
+    """The pipeline with the paper's fixed baseline. Every row but the ``*_tracking`` and long-game
+    ones uses it, so that their figures mean what they meant before the tracking baseline became
+    the default, and the fitted model's training games (:data:`DEFAULT_VARIANT`) stay the games
+    its bundled parameters were fitted on. In the standard games (2-6 minutes) the default
+    tracking baseline reads the same: it starts to move after five minutes."""
+    return PipelineConfig(baseline="fixed", **changes)
+
+
 SETTLE_S = DeliberationSettings().outcome_settle_s
 """Deliberation's default ``outcome_settle_s``: the stand-in robot holds a round's reaction this
 long, by deliberation's own rule (:func:`reaction_delay_s`, :class:`HeldReaction`)."""
@@ -163,41 +201,71 @@ SETTLE_SWEEP = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 
 
 VARIANTS = (
-    Variant("paper", PipelineConfig(max_jump_bpm_per_s=None), note="literal: 10-reading baseline, > +5 bpm, no filter"),
-    Variant("default", PipelineConfig(), note="paper + artefact filter (the project default)"),
-    Variant("default_react_at_once", PipelineConfig(), settle_s=0.0,
+    Variant("paper", _fixed(max_jump_bpm_per_s=None), note="literal: 10-reading baseline, > +5 bpm, no filter"),
+    Variant("default", _fixed(), note="paper + artefact filter, fixed baseline (the project default before the "
+                                      "tracking baseline, which reads these games the same: default_tracking)"),
+    Variant("default_react_at_once", _fixed(), settle_s=0.0,
             note="default, the robot choosing its reaction to a round at the outcome instant (before)"),
-    Variant("smooth4", PipelineConfig(smoothing_samples=4), note="default + 2 s moving mean"),
-    Variant("debounce2", PipelineConfig(arousal_on_samples=2), note="default + high after 2 samples in a row"),
-    Variant("debounce3", PipelineConfig(arousal_on_samples=3), note="default + high after 3 samples in a row"),
-    Variant("lagcomp_2s_w4", PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=4),
+    Variant("smooth4", _fixed(smoothing_samples=4), note="default + 2 s moving mean"),
+    Variant("debounce2", _fixed(arousal_on_samples=2), note="default + high after 2 samples in a row"),
+    Variant("debounce3", _fixed(arousal_on_samples=3), note="default + high after 3 samples in a row"),
+    Variant("lagcomp_2s_w4", _fixed(lag_compensation_s=2.0, lag_slope_samples=4),
             note="default + lag compensation: delta + 2 s x slope over 4 samples (2 s)"),
-    Variant("lagcomp_2s_w8", PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=8),
+    Variant("lagcomp_2s_w8", _fixed(lag_compensation_s=2.0, lag_slope_samples=8),
             note="default + lag compensation: delta + 2 s x slope over 8 samples (4 s, one breath)"),
-    Variant("lagcomp_1s_w8", PipelineConfig(lag_compensation_s=1.0, lag_slope_samples=8),
+    Variant("lagcomp_1s_w8", _fixed(lag_compensation_s=1.0, lag_slope_samples=8),
             note="default + half lag compensation: delta + 1 s x slope over 8 samples"),
-    Variant("fitted", PipelineConfig(), arousal_model="fitted",
+    Variant("fitted", _fixed(), arousal_model="fitted",
             note="default pipeline, deliberation's fitted arousal model (bundled parameters, fitted on seeds 600-699)"),
-    Variant("lagcomp_2s_w8_perfect", PipelineConfig(lag_compensation_s=2.0, lag_slope_samples=8), "perfect",
+    Variant("default_tracking", PipelineConfig(baseline="tracking"),
+            note="default with the tracking baseline (the pipeline's default, read by the rule)"),
+    Variant("fitted_tracking", PipelineConfig(baseline="tracking"), arousal_model="fitted",
+            note="the pipeline's default (tracking baseline) read by deliberation's fitted model: both defaults"),
+    Variant("lagcomp_2s_w8_perfect", _fixed(lag_compensation_s=2.0, lag_slope_samples=8), "perfect",
             note="lag compensation on the noise-free heart rate (what it could give without sensor noise)"),
-    Variant("ceiling_perfect", PipelineConfig(), "perfect", note="default on the noise-free heart rate (a ceiling)"),
-    Variant("ceiling_instant", PipelineConfig(), "instant", note="default on lag- and noise-free arousal rise (a ceiling)"),
-    Variant("ceiling_instant_6bpm", PipelineConfig(arousal_threshold_bpm=6.0), "instant",
+    Variant("ceiling_perfect", _fixed(), "perfect", note="default on the noise-free heart rate (a ceiling)"),
+    Variant("ceiling_instant", _fixed(), "instant", note="default on lag- and noise-free arousal rise (a ceiling)"),
+    Variant("ceiling_instant_6bpm", _fixed(arousal_threshold_bpm=6.0), "instant",
             note="diagnostic only: the instant ceiling with the simulator's hidden 6 bpm threshold"),
     # Sensitivities of the person model (the default pipeline on other simulated people).
-    Variant("person_feels_5bpm", PipelineConfig(),
+    Variant("person_feels_5bpm", _fixed(),
             person=(("stress_threshold", math.sqrt(5.0 / 45.0)), ("excitement_threshold", math.sqrt(5.0 / 25.0))),
             note="people who feel aroused from a 5 bpm rise (the paper's threshold) instead of 6"),
-    Variant("person_slow_heart", PipelineConfig(), person=(("hr_response_tau_s", 6.0),),
+    Variant("person_slow_heart", _fixed(), person=(("hr_response_tau_s", 6.0),),
             note="people whose heart follows arousal with tau 6 s (vision_physio.md s6) instead of 2 s"),
 )
 
-SWEEP_VARIANTS = tuple(Variant(f"settle_{x:g}{'' if on_high else '_wait'}", PipelineConfig(), settle_s=x,
+SWEEP_VARIANTS = tuple(Variant(f"settle_{x:g}{'' if on_high else '_wait'}", _fixed(), settle_s=x,
                               settle_on_high=on_high,
                               note=f"default pipeline, round reactions held {x:g} s"
                                    + (" or until a sample reads high" if on_high else ""))
                        for on_high in (True, False) for x in SETTLE_SWEEP if x > 0 or on_high)
 """The settle sweep: reported in the decisions table only."""
+
+LONG_SLOW_PLAY = 6.0
+"""Long games: the bundled people playing six times more slowly (a median 18 s to choose a card),
+which makes a game last about 20 minutes (medians 17-23 by scenario), as a slow player's can."""
+
+LONG_SCENARIOS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("own", "the profiles' own drift (-0.1 bpm/min)", {}),
+    ("drift_up", "resting rate rising 0.3 bpm/min", {"person": (("hr_drift_bpm_per_min", 0.3),)}),
+    ("drift_down", "resting rate falling 0.3 bpm/min", {"person": (("hr_drift_bpm_per_min", -0.3),)}),
+    ("settle", "heart 12 bpm above rest at the start, settling with tau 2 min (82 to 70 for a resting 70)",
+     {"hr_settle": (12.0, 120.0)}),
+)
+"""The long-game scenarios: (name, what, :class:`Variant` fields)."""
+
+
+def long_variants(tracking: PipelineConfig | None = None) -> tuple[Variant, ...]:
+    """Every long-game row: each scenario read with the fixed and the tracking baseline, by the
+    rule and by the fitted model (``long_<scenario>_<fixed|tracking>[_fitted]``)."""
+    modes = {"fixed": PipelineConfig(baseline="fixed"), "tracking": tracking or PipelineConfig(baseline="tracking")}
+    return tuple(Variant(f"long_{name}_{mode}{'_fitted' if model == 'fitted' else ''}", cfg,
+                         slow_play=LONG_SLOW_PLAY, arousal_model=model, note=f"long games, {what}; {mode} baseline",
+                         **fields)
+                 for model in ("rule", "fitted") for name, what, fields in LONG_SCENARIOS
+                 for mode, cfg in modes.items())
+
 
 CAUSES = ("threshold", "lag", "physiology", "sensor")
 """Why a grid point's arousal was judged wrongly, checked in this order (:func:`_cause`):
@@ -239,6 +307,14 @@ class Game:
     rounds: int = 0
 
 
+def _settle_bpm(settle: tuple[float, float] | None, t: float) -> float:
+    """How far above its resting rate a settling heart still is at ``t`` (0 without settling)."""
+    if settle is None:
+        return 0.0
+    bpm, tau_s = settle
+    return bpm * math.exp(-t / tau_s)
+
+
 def _instant_hr(p: PersonProfile, person: SimulatedPerson, t: float) -> float:
     return p.resting_hr_bpm + person.arousal_rise_at(t)
 
@@ -274,6 +350,9 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
     held_matched = False
     if variant.person:
         profile = profile.with_changes(**dict(variant.person))
+    if variant.slow_play != 1.0:
+        profile = profile.with_changes(**{f: {"median_s": getattr(profile, f).median_s * variant.slow_play,
+                                              "sigma": getattr(profile, f).sigma} for f in SLOW_PLAY_FIELDS})
     rng = random.Random(seed)
     board = Board.deal(rng)
     person = SimulatedPerson(profile, board, rng)
@@ -387,9 +466,14 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                 reading = person.true_heart_rate
             elif variant.sensor == "instant":
                 reading = _instant_hr(profile, person, g)
+            settling = _settle_bpm(variant.hr_settle, g)
+            if reading is not None:
+                reading += settling
             for e in core.feed(round(g * _S), reading, reading is not None):
                 if isinstance(e, SampleEntry):
                     arousal = estimator.sample(g, e.valid, e.delta_bpm, e.arousal)
+                    if baseline is not None and e.baseline_bpm is not None:
+                        baseline = e.baseline_bpm  # a tracking baseline moves
                 elif e.state in ("lost", "recovered"):
                     lost = e.state == "lost"
                     if lost:
@@ -405,7 +489,7 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
                 if (level == "high") != (truth in HIGH):
                     true_hr = person.true_heart_rate
                     cause = _cause(truth in HIGH, threshold, person.arousal_rise_at(g), person.true_arousal_rise,
-                                   None if true_hr is None else true_hr - baseline)
+                                   None if true_hr is None else true_hr + settling - baseline)
                 game.points.append(Point(g, truth, arousal, lost, person.last_round_matched, fused_now(), cause))
                 if log is not None and not lost and estimator.features.last is not None:
                     log.append({"at": "grid", "features": estimator.features.last, "label": int(truth in HIGH),
@@ -413,6 +497,111 @@ def play_game(profile: PersonProfile, seed: int, variant: Variant, rule: UserSta
     game.duration_s = next_grid
     game.rounds = n_rounds
     return game
+
+
+# -- long sessions with sustained responses (scripted) ------------------------------------------
+
+SESSION_MIN = 26.0
+"""Length of a scripted session, minutes."""
+EPISODES_MIN: tuple[tuple[float, float, float], ...] = ((4.0, 1.0, 8.0), (9.0, 3.0, 10.0), (15.0, 5.0, 15.0),
+                                                         (22.0, 2.0, 8.0))
+"""The sustained responses of a scripted session: (start, length in minutes, rise in bpm)."""
+SESSION_SCENARIOS: tuple[tuple[str, float, tuple[float, float] | None], ...] = (
+    ("flat", 0.0, None), ("drift_up", 0.3, None), ("drift_down", -0.3, None), ("settle", 0.0, (12.0, 120.0)))
+"""(name, resting drift in bpm/min, settle as in :attr:`Variant.hr_settle`)."""
+CALM_AFTER_S = 15.0
+"""After a response ends the heart takes a few of its 2 s time constants to come down: the
+first this many seconds are scored neither as response nor as calm."""
+
+
+class _ScriptedAffect:
+    """Stress that drives the heart ``rise`` bpm above rest during each episode and not at all
+    elsewhere (``HeartRateModel`` wants stress and excitement at a time)."""
+
+    def __init__(self, profile: PersonProfile, episodes: tuple[tuple[float, float, float], ...]) -> None:
+        k, gain = profile.hr_arousal_exponent, profile.stress_hr_gain_bpm
+        self._spans = [(60.0 * a, 60.0 * (a + d), (rise / gain) ** (1.0 / k)) for a, d, rise in episodes]
+
+    def at(self, t: float) -> tuple[float, float]:
+        return next((s for a, b, s in self._spans if a <= t < b), 0.0), 0.0
+
+
+def session_readings(profile: PersonProfile, seed: int, drift: float,
+                     settle: tuple[float, float] | None) -> list[tuple[float, float | None, str, float]]:
+    """One scripted session of ``profile``'s heart (its noise, wander, breathing, dropouts and
+    spikes; ``drift`` bpm/min; settling), 2 Hz: (time, reading, ``episode`` | ``calm`` |
+    ``after``, the resting rate without wander)."""
+    p = profile.with_changes(hr_drift_bpm_per_min=drift)
+    heart = HeartRateModel(p, _ScriptedAffect(p, EPISODES_MIN), random.Random(seed), 0.0)  # type: ignore[arg-type]
+    spans = [(60.0 * a, 60.0 * (a + d)) for a, d, _ in EPISODES_MIN]
+    out = []
+    for i in range(int(SESSION_MIN * 120)):
+        t = 0.5 * (i + 1)
+        reading = heart.sample(t)
+        offset = _settle_bpm(settle, t)
+        if reading is not None:
+            reading += offset
+        kind = ("episode" if any(a <= t < b for a, b in spans)
+                else "after" if any(b <= t < b + CALM_AFTER_S for _, b in spans) else "calm")
+        out.append((t, reading, kind, p.resting_hr_bpm + drift * t / 60.0 + offset))
+    return out
+
+
+def score_session(cfg: PipelineConfig, readings: list[tuple[float, float | None, str, float]]) -> dict[str, Any]:
+    """One session read by ``cfg`` from a game start at 0: high points by kind and per episode,
+    the baseline's movement over each episode and its distance from the resting rate at the end."""
+    core = PhysioCore(cfg)
+    core.start_game(0)
+    high: Counter[str] = Counter()
+    n: Counter[str] = Counter()
+    at: dict[float, float | None] = {}
+    last: tuple[float, float] = (0.0, 0.0)
+    for t, bpm, kind, rest in readings:
+        for e in core.feed(round(t * _S), bpm, bpm is not None):
+            if isinstance(e, SampleEntry) and e.baseline_bpm is not None:
+                ep = next((a for a, d, _ in EPISODES_MIN if 60 * a <= t < 60 * (a + d)), None)
+                key = kind if ep is None else f"episode_{ep:g}"
+                n[key] += 1
+                high[key] += e.arousal == "high"
+                at[t] = e.baseline_bpm
+                last = (e.baseline_bpm, rest)
+    moved = [at.get(60.0 * (a + d) - 0.5, math.nan) - at.get(60.0 * a, math.nan) for a, d, _ in EPISODES_MIN]
+    return {"n": dict(n), "high": dict(high), "absorbed_bpm": moved, "end_error_bpm": last[0] - last[1]}
+
+
+def run_sessions(profiles: list[str], sessions: int, modes: dict[str, PipelineConfig],
+                 seed_offset: int = 0) -> dict[str, dict[str, Any]]:
+    """Every scripted scenario read by every mode, on the same sessions (profile ``k``, session
+    ``i``: seed ``1000 k + seed_offset + i``)."""
+    loaded = [load_profile(p) for p in profiles]
+    out: dict[str, dict[str, Any]] = {}
+    for name, drift, settle in SESSION_SCENARIOS:
+        data = [session_readings(p, 1000 * k + seed_offset + i, drift, settle)
+                for k, p in enumerate(loaded) for i in range(sessions)]
+        for mode, cfg in modes.items():
+            runs = [score_session(cfg, d) for d in data]
+            n = sum((Counter(r["n"]) for r in runs), Counter())
+            high = sum((Counter(r["high"]) for r in runs), Counter())
+            episodes = [k for k in n if k.startswith("episode_")]
+            out[f"{name}_{mode}"] = {
+                "scenario": name, "mode": mode, "sessions": len(runs),
+                "calm_high": high["calm"] / n["calm"],
+                "episode_high": sum(high[k] for k in episodes) / sum(n[k] for k in episodes),
+                "episode_high_each": {f"{a:g}min_{d:g}min_+{r:g}": high[f"episode_{a:g}"] / n[f"episode_{a:g}"]
+                                      for a, d, r in EPISODES_MIN},
+                "absorbed_bpm_max": max(max(r["absorbed_bpm"]) for r in runs),
+                "absorbed_bpm_mean": statistics.fmean(x for r in runs for x in r["absorbed_bpm"]),
+                "end_error_bpm_median": statistics.median(r["end_error_bpm"] for r in runs),
+                "end_error_bpm_p90_abs": percentile([abs(r["end_error_bpm"]) for r in runs], 90),
+            }
+    return out
+
+
+LONG_GAMES = 10
+"""Long games per profile and scenario (each lasts about 20 minutes of world time)."""
+SESSIONS = 10
+"""Scripted sessions per profile and scenario."""
+BASELINE_MODES = {"fixed": PipelineConfig(baseline="fixed"), "tracking": PipelineConfig(baseline="tracking")}
 
 
 # -- scoring -------------------------------------------------------------------------------------
@@ -594,6 +783,7 @@ def score(games: list[Game], rule: UserStateRule | None = None) -> dict[str, Any
         "reaction_how": {k: how[k] / sum(how.values()) for k in sorted(how)},
         "after_outcome_accuracy": _recall(after_outcome),
         "truth_share": {s: sum(t == s for t, _ in cont) / len(cont) for s in STATES},
+        "game_minutes_median": statistics.median(g.duration_s / 60.0 for g in games) if games else math.nan,
     }
 
 
@@ -858,6 +1048,259 @@ def _adopt(out: dict[str, Any]) -> dict[str, Any]:
     return {"adopt": not beats and not worse, "misses_paper": beats, "worse_than_rule": worse}
 
 
+def _paired(a: list[Game], b: list[Game]) -> dict[str, Any]:
+    """Figures of two readings of the same seeds (``a`` fixed, ``b`` tracking) and the paired
+    95 % interval of their per-state difference (b - a)."""
+    keep = ("arousal_accuracy", "false_high_per_min", "user_state_accuracy", "at_decision_accuracy",
+            "game_minutes_median")
+    ra, rb = score(a), score(b)
+    return {"fixed": {k: ra[k] for k in keep}, "tracking": {k: rb[k] for k in keep},
+            "diff_ci95": {"grid": _paired_diff_ci(a, b, "grid"), "decisions": _paired_diff_ci(a, b, "decisions")},
+            "arousal_accuracy_diff_ci95": _paired_arousal_ci(a, b),
+            "mean_recall": {"fixed": _mean_recall(a), "tracking": _mean_recall(b)},
+            "mean_recall_diff_ci95": _paired_mean_recall_ci(a, b)}
+
+
+def _mean_recall(games: list[Game]) -> float:
+    """The four states' grid-point recalls, averaged (each state counts the same, whatever its
+    share of the time; states a set of games never reaches are left out)."""
+    return _mean_of([_per_game(g, "grid") for g in games], range(len(games)))
+
+
+def _mean_of(per: list[tuple[Counter[str], Counter[str]]], pick: Iterable[int]) -> float:
+    pick = list(pick)
+    recalls = []
+    for s in STATES:
+        total = sum(per[i][1][s] for i in pick)
+        if total:
+            recalls.append(sum(per[i][0][s] for i in pick) / total)
+    return statistics.fmean(recalls) if recalls else math.nan
+
+
+def _paired_mean_recall_ci(a: list[Game], b: list[Game], n: int = 400) -> list[float]:
+    """95 % interval of :func:`_mean_recall` (b) - (a), resampling seeds."""
+    pa, pb = [_per_game(g, "grid") for g in a], [_per_game(g, "grid") for g in b]
+    rng = random.Random(0)
+    diffs = []
+    for _ in range(n):
+        idx = [rng.randrange(len(pa)) for _ in pa]
+        d = _mean_of(pb, idx) - _mean_of(pa, idx)
+        if not math.isnan(d):
+            diffs.append(d)
+    diffs.sort()
+    return [diffs[int(0.025 * len(diffs))], diffs[int(0.975 * len(diffs)) - 1]] if diffs else []
+
+
+def _paired_arousal_ci(a: list[Game], b: list[Game], n: int = 400) -> list[float]:
+    """95 % interval of arousal_accuracy(b) - arousal_accuracy(a), resampling seeds."""
+    def agree(g: Game) -> tuple[int, int]:
+        return sum(("high" if not p.lost and p.arousal == "high" else "low") == ("high" if p.truth in HIGH else "low")
+                   for p in g.points), len(g.points)
+
+    pa, pb = [agree(g) for g in a], [agree(g) for g in b]
+    rng = random.Random(0)
+    diffs = []
+    for _ in range(n):
+        idx = [rng.randrange(len(pa)) for _ in pa]
+        ta, tb = sum(pa[i][1] for i in idx), sum(pb[i][1] for i in idx)
+        if ta and tb:
+            diffs.append(sum(pb[i][0] for i in idx) / tb - sum(pa[i][0] for i in idx) / ta)
+    diffs.sort()
+    return [diffs[int(0.025 * len(diffs))], diffs[int(0.975 * len(diffs)) - 1]] if diffs else []
+
+
+def tracking_evaluation(profiles: list[str], games: int = 25, long_games: int = LONG_GAMES,
+                        tracking: PipelineConfig | None = None,
+                        progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The tracking baseline against the fixed one, paired on the same seeds: the standard games
+    in the blocks at :data:`EVAL_OFFSETS`, and the long games of every :data:`LONG_SCENARIOS`,
+    each read by the rule and by deliberation's fitted model. ``decision`` applies
+    :func:`_adopt_tracking`."""
+    say = progress or (lambda m: None)
+    fixed, track = PipelineConfig(baseline="fixed"), tracking or PipelineConfig(baseline="tracking")
+    out: dict[str, Any] = {"tracking": track.model_dump(mode="json"), "blocks": {}, "long": {}}
+    for off in EVAL_OFFSETS:
+        out["blocks"][off] = {
+            model: _paired(_block(profiles, off, games, Variant("fixed", fixed, arousal_model=model)),
+                           _block(profiles, off, games, Variant("tracking", track, arousal_model=model)))
+            for model in ("rule", "fitted")}
+        say(f"block {off} done")
+    for name, _, fields in LONG_SCENARIOS:
+        out["long"][name] = {
+            model: _paired(_block(profiles, 0, long_games, Variant("fixed", fixed, slow_play=LONG_SLOW_PLAY,
+                                                                  arousal_model=model, **fields)),
+                           _block(profiles, 0, long_games, Variant("tracking", track, slow_play=LONG_SLOW_PLAY,
+                                                                  arousal_model=model, **fields)))
+            for model in ("rule", "fitted")}
+        say(f"long games, {name} done")
+    out["decision"] = _adopt_tracking(out)
+    return out
+
+
+def _adopt_tracking(out: dict[str, Any]) -> dict[str, Any]:
+    """Requirement for the tracking baseline to become the default, read by deliberation's
+    default estimator (``fitted``): in the standard games of every block no state, at
+    decisions or grid points, is worse than with the fixed baseline beyond noise (the paired
+    95 % interval of the difference below 0); in the long games the four states' recalls at
+    grid points, averaged, are better beyond noise in every scenario where the resting rate
+    moves (all but ``own``) and not worse beyond noise in ``own``. Not per state there: with a
+    drifting rate the fixed baseline reads nearly everything high (or low), so one state's
+    recall is high for no merit; nor arousal accuracy: a slow game is calm nine points in ten,
+    so it rewards reading low. The rule's differences are listed, not required."""
+    model = DeliberationSettings().arousal.model
+    worse, not_better, rule_worse = [], [], []
+
+    def below(c: dict[str, Any], where: str, into: list[str]) -> None:
+        for kind in ("grid", "decisions"):
+            for s, ci in c["diff_ci95"][kind].items():
+                if ci and ci[1] < 0:
+                    into.append(f"{where} {kind} {s}: {100 * ci[0]:+.1f} to {100 * ci[1]:+.1f} points")
+
+    for off, block in out["blocks"].items():
+        below(block[model], f"block {off}", worse)
+        below(block["rule"], f"block {off}", rule_worse)
+    for name, c in out["long"].items():
+        lo, hi = c[model]["mean_recall_diff_ci95"]
+        if hi < 0:
+            worse.append(f"long {name} mean recall: {100 * lo:+.1f} to {100 * hi:+.1f} points")
+        if name != "own" and lo <= 0:
+            not_better.append(f"long {name} mean recall: {100 * lo:+.1f} to {100 * hi:+.1f} points")
+        lo, hi = c["rule"]["mean_recall_diff_ci95"]
+        if hi < 0:
+            rule_worse.append(f"long {name} mean recall: {100 * lo:+.1f} to {100 * hi:+.1f} points")
+    return {"reader": model, "adopt": not worse and not not_better, "worse_than_fixed": worse,
+            "not_better_where_rest_moves": not_better, "rule_worse_than_fixed": rule_worse}
+
+
+def report_tracking(out: dict[str, Any]) -> None:
+    """Print the paired comparison's tables."""
+    head = " ".join(f"{s[:6]:>6}" for s in STATES)
+
+    def rows(label: str, c: dict[str, Any]) -> None:
+        for mode in ("fixed", "tracking"):
+            r = c[mode]
+            g, d = r["user_state_accuracy"], r["at_decision_accuracy"]
+            print(f"  {label + ' ' + mode:34} {_pct(r['arousal_accuracy']):>6} {r['false_high_per_min']:6.2f}  "
+                  + " ".join(f"{_pct(g[s]):>6}" for s in STATES) + "  |" + " ".join(f"{_pct(d[s]):>6}" for s in STATES))
+        for kind in ("grid", "decisions"):
+            print(f"    tracking - fixed, paired 95% ({kind}): " + ", ".join(
+                f"{s[:3]} {100 * v[0]:+.1f}..{100 * v[1]:+.1f}" for s, v in c["diff_ci95"][kind].items() if v))
+        lo, hi = c["arousal_accuracy_diff_ci95"]
+        m = c["mean_recall"]
+        print(f"    tracking - fixed, paired 95% (arousal accuracy): {100 * lo:+.1f}..{100 * hi:+.1f}; "
+              f"mean recall {_pct(m['fixed']).strip()} -> {_pct(m['tracking']).strip()}, paired 95% "
+              + "{:+.1f}..{:+.1f}".format(*(100 * x for x in c["mean_recall_diff_ci95"])))
+
+    print("\nTracking vs fixed baseline, paired on the same seeds (recall %): grid points | at decisions")
+    print(f"  {'':34} {'acc %':>6} {'fh/min':>6}  {head}  |{head}")
+    for off, block in out["blocks"].items():
+        for model, c in block.items():
+            rows(f"block {off} {model}", c)
+    for name, block in out["long"].items():
+        for model, c in block.items():
+            rows(f"long {name} {model}", c)
+    d = out["decision"]
+    print(f"\nTracking becomes the default (read by {d['reader']}): {'yes' if d['adopt'] else 'no'}")
+    for m in d["worse_than_fixed"]:
+        print(f"  worse than fixed: {m}")
+    for m in d["not_better_where_rest_moves"]:
+        print(f"  not better where the resting rate moves: {m}")
+    for m in d["rule_worse_than_fixed"]:
+        print(f"  (rule) worse than fixed: {m}")
+
+
+SWEEP_BASELINE: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("baseline_tau_s", {"baseline_tau_s": 30.0}), ("baseline_tau_s", {"baseline_tau_s": 120.0}),
+    ("baseline_tau_s", {"baseline_tau_s": 240.0}),
+    ("baseline_gate_bpm", {"baseline_gate_bpm": 3.0}), ("baseline_gate_bpm", {"baseline_gate_bpm": 4.0}),
+    ("baseline_track_after_s", {"baseline_track_after_s": 0.0}),
+    ("baseline_track_after_s", {"baseline_track_after_s": 150.0}),
+    ("baseline_track_after_s", {"baseline_track_after_s": 600.0}),
+    ("baseline_max_rise_bpm_per_min", {"baseline_max_rise_bpm_per_min": 0.5}),
+    ("baseline_max_rise_bpm_per_min", {"baseline_max_rise_bpm_per_min": 3.0}),
+    ("baseline_max_fall_bpm_per_min", {"baseline_max_fall_bpm_per_min": 1.0}),
+)
+"""The tracking baseline's parameters, varied one at a time around the defaults."""
+
+
+def baseline_sweep(profiles: list[str], games: int, long_games: int, sessions: int,
+                   progress: Callable[[str], None] | None = None) -> dict[str, dict[str, Any]]:
+    """The fixed baseline, the tracking defaults and :data:`SWEEP_BASELINE`, each on the standard
+    games (block 0), the long games and the scripted sessions; standard and long games read by
+    the rule and by the fitted model."""
+    configs = {"fixed": PipelineConfig(baseline="fixed"), "tracking": PipelineConfig(baseline="tracking")}
+    for _, change in SWEEP_BASELINE:
+        configs[",".join(f"{k.removeprefix('baseline_')}={v:g}" for k, v in change.items())] = \
+            PipelineConfig(baseline="tracking", **change)
+    keep = ("arousal_accuracy", "false_high_per_min", "user_state_accuracy", "at_decision_accuracy")
+    out: dict[str, dict[str, Any]] = {}
+    for label, cfg in configs.items():
+        t0 = time.perf_counter()
+        row: dict[str, Any] = {"pipeline": cfg.model_dump(mode="json")}
+        for model in ("rule", "fitted"):
+            r = score(_block(profiles, 0, games, Variant(label, cfg, arousal_model=model)))
+            row[f"standard_{model}"] = {k: r[k] for k in keep}
+            for name, _, fields in LONG_SCENARIOS:
+                r = score(_block(profiles, 0, long_games,
+                                 Variant(label, cfg, slow_play=LONG_SLOW_PLAY, arousal_model=model, **fields)))
+                row[f"long_{name}_{model}"] = {k: r[k] for k in keep}
+        row["sessions"] = {k.rsplit("_", 1)[0]: v for k, v in run_sessions(profiles, sessions, {"m": cfg}).items()}
+        out[label] = row
+        if progress:
+            progress(f"{label}: {time.perf_counter() - t0:.0f} s")
+    return out
+
+
+def report_sweep(out: dict[str, dict[str, Any]]) -> None:
+    """Print the parameter sweep: arousal accuracy and stressed recall (grid points) of the
+    standard and long games, by the rule / the fitted model; calm and response points read high
+    in the scripted sessions."""
+    longs = [name for name, _, _ in LONG_SCENARIOS]
+    scen = [name for name, _, _ in SESSION_SCENARIOS]
+    print("\nTracking baseline, one parameter at a time (arousal accuracy % / stressed recall %, rule | fitted; "
+          "sessions: calm high % / responses high %)")
+    print(f"{'':26} {'standard':>23} " + " ".join(f"{'long ' + n:>23}" for n in longs) + "  "
+          + " ".join(f"{'sessions ' + n:>19}" for n in scen))
+
+    def cell(r: dict[str, Any]) -> str:
+        return f"{_pct(r['arousal_accuracy']).strip()}/{_pct(r['user_state_accuracy']['stressed']).strip()}"
+
+    for label, row in out.items():
+        parts = [f"{cell(row['standard_rule'])} | {cell(row['standard_fitted'])}"]
+        parts += [f"{cell(row[f'long_{n}_rule'])} | {cell(row[f'long_{n}_fitted'])}" for n in longs]
+        ses = [_pct(row["sessions"][n]["calm_high"]).strip() + "/" + _pct(row["sessions"][n]["episode_high"]).strip()
+               for n in scen]
+        print(f"{label:26} " + " ".join(f"{p:>23}" for p in parts) + "  " + " ".join(f"{x:>19}" for x in ses))
+
+
+def report_long(results: dict[str, dict[str, Any]]) -> None:
+    """Print the long games' table (rows ``long_*``)."""
+    print(f"\nLong games: slow players ({LONG_SLOW_PLAY:g}x slower), fixed vs tracking baseline; "
+          "grid points | at decisions (recall %)")
+    head = " ".join(f"{s[:6]:>6}" for s in STATES)
+    print(f"{'variant':34} {'min':>4} {'acc %':>6} {'fh/min':>6} {'hit %':>6}  {head}  |{head}")
+    for name, r in results.items():
+        g, d = r["user_state_accuracy"], r["at_decision_accuracy"]
+        print(f"{name:34} {r['game_minutes_median']:4.0f} {_pct(r['arousal_accuracy']):>6} "
+              f"{r['false_high_per_min']:6.2f} {_pct(r['hit_rate']):>6}  "
+              + " ".join(f"{_pct(g[s]):>6}" for s in STATES) + "  |"
+              + " ".join(f"{_pct(d[s]):>6}" for s in STATES))
+
+
+def report_sessions(results: dict[str, dict[str, Any]]) -> None:
+    """Print the scripted long sessions' table."""
+    eps = " ".join(f"{f'{a:g}m +{r:g} {d:g}m':>12}" for a, d, r in EPISODES_MIN)
+    print(f"\nScripted {SESSION_MIN:g}-minute sessions with sustained responses (% of grid points read high; "
+          "baseline moved over a response, bpm; baseline - resting rate at the end, bpm)")
+    print(f"{'scenario, baseline':22} {'calm':>6} {'responses':>9} {eps}  {'moved mean/max':>14} "
+          f"{'end err p50/p90|.|':>18}")
+    for name, r in results.items():
+        each = " ".join(f"{_pct(v):>12}" for v in r["episode_high_each"].values())
+        print(f"{name:22} {_pct(r['calm_high']):>6} {_pct(r['episode_high']):>9} {each}  "
+              f"{r['absorbed_bpm_mean']:6.2f}/{r['absorbed_bpm_max']:5.2f}   "
+              f"{r['end_error_bpm_median']:+6.2f}/{r['end_error_bpm_p90_abs']:5.2f}")
+
+
 def report_fitted(out: dict[str, Any]) -> None:
     """Print the held-out evaluation's tables."""
     def row(label: str, r: dict[str, Any]) -> str:
@@ -936,6 +1379,16 @@ def main(argv: list[str] | None = None) -> int:
                          f"per profile at seed offset {TRAIN_SEED_OFFSET}) and write its parameters to OUT")
     ap.add_argument("--train-games", type=int, default=TRAIN_GAMES,
                     help=f"training games per profile for --fitted-eval (default {TRAIN_GAMES})")
+    ap.add_argument("--long-games", type=int, default=LONG_GAMES,
+                    help=f"long games (slow players) per profile and scenario (default {LONG_GAMES}; 0: none)")
+    ap.add_argument("--sessions", type=int, default=SESSIONS,
+                    help=f"scripted long sessions per profile and scenario (default {SESSIONS}; 0: none)")
+    ap.add_argument("--tracking-eval", action="store_true",
+                    help="compare the tracking baseline with the fixed one, paired on the same seeds, on the "
+                         "three blocks of standard games and on the long games; then exit")
+    ap.add_argument("--baseline-sweep", action="store_true",
+                    help="vary the tracking baseline's parameters one at a time around the defaults, on the "
+                         "standard games, the long games and the scripted sessions; print the table and exit")
     args = ap.parse_args(argv)
     n = 5 if args.quick else args.games
     profiles = [p for p in args.profiles.split(",") if p]
@@ -963,9 +1416,33 @@ def main(argv: list[str] | None = None) -> int:
                                  "profiles": profiles, "train_games_per_profile": args.train_games,
                                  "train_seed_offset": TRAIN_SEED_OFFSET, "eval_games_per_profile": n} | out)))
         return 0
-    results = run(n, profiles, variants=VARIANTS + SWEEP_VARIANTS, progress=lambda m: print(m, file=sys.stderr, flush=True),
-                  seed_offset=args.seed_offset)
+    say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    if args.tracking_eval:
+        n_long = 2 if args.quick else args.long_games
+        out = tracking_evaluation(profiles, n, n_long, progress=say)
+        report_tracking(out)
+        print(json.dumps(_clean({"benchmark": "physio_tracking_baseline", "machine": machine_info(),
+                                 "profiles": profiles, "games_per_profile": n,
+                                 "long_games_per_profile": n_long} | out)))
+        return 0
+    if args.baseline_sweep:
+        out = baseline_sweep(profiles, n, 2 if args.quick else args.long_games, 2 if args.quick else args.sessions,
+                             progress=say)
+        report_sweep(out)
+        print(json.dumps(_clean({"benchmark": "physio_baseline_sweep", "machine": machine_info(), "profiles": profiles,
+                                 "games_per_profile": n, "rows": out})))
+        return 0
+    results = run(n, profiles, variants=VARIANTS + SWEEP_VARIANTS, progress=say, seed_offset=args.seed_offset)
     report(results)
+    n_long = min(n, args.long_games)
+    long_results = run(n_long, profiles, variants=long_variants(), progress=say,
+                       seed_offset=args.seed_offset) if n_long > 0 else {}
+    if long_results:
+        report_long(long_results)
+    n_sessions = min(n, args.sessions)
+    sessions = run_sessions(profiles, n_sessions, BASELINE_MODES, args.seed_offset) if n_sessions > 0 else {}
+    if sessions:
+        report_sessions(sessions)
     d = results["default"]
     summary = {
         "benchmark": "physio",
@@ -989,13 +1466,19 @@ def main(argv: list[str] | None = None) -> int:
         "beats_paper": d["beats_paper"],
         "beats_paper_at_decisions": d["beats_paper_at_decisions"],
         "deliberation_arousal_model": DeliberationSettings().arousal.model,
-        "deliberation_default": "fitted" if DeliberationSettings().arousal.model == "fitted" else "default",
+        "deliberation_default": ("fitted" if DeliberationSettings().arousal.model == "fitted" else "default")
+                                + ("_tracking" if PipelineConfig().baseline == "tracking" else ""),
         "fitted_user_state_accuracy": results["fitted"]["user_state_accuracy"],
         "fitted_user_state_ci95": results["fitted"]["user_state_ci95"],
         "fitted_at_decision_accuracy": results["fitted"]["at_decision_accuracy"],
         "fitted_at_decision_ci95": results["fitted"]["at_decision_ci95"],
         "fitted_beats_paper_at_decisions": results["fitted"]["beats_paper_at_decisions"],
+        "pipeline_baseline": PipelineConfig().baseline,
         "variants": results,
+        "long_games_per_profile": n_long,
+        "long_games": long_results,
+        "sessions_per_profile": n_sessions,
+        "long_sessions": sessions,
     }
     print(json.dumps(_clean(summary)))
     return 0

@@ -65,6 +65,26 @@ samples and every sample before the baseline is ready carry arousal ``"unknown"`
 valid sample is compared with the baseline by ``arousal_rule``. Invalid samples are
 ``"unknown"`` too.
 
+**Tracking baseline** (``baseline: "tracking"``, the default; ``"fixed"`` is the paper's). The
+baseline is taken as above, then follows the person's resting rate, so that a slow drift or a
+person settling after sitting down does not decide arousal in a long game. After each valid
+sample has been judged against the baseline (its arousal and ``delta_bpm`` are against the
+baseline before the update):
+
+1. a sample more than ``baseline_gate_bpm`` above the baseline (default: the arousal
+   threshold, so a sample read high) is not resting and moves nothing;
+2. any other sample moves a resting estimate ``r`` by ``(value - r) * (1 - exp(-dt /
+   baseline_tau_s))``, ``dt`` the grid period;
+3. from ``baseline_track_after_s`` after the baseline was taken (before, it stays as taken,
+   while ``r`` already follows), the baseline moves towards ``r`` by at most
+   ``baseline_max_rise_bpm_per_min`` up and ``baseline_max_fall_bpm_per_min`` down (per minute
+   of such samples); :class:`BaselineMoved` is emitted when it changed.
+
+Invalid samples (rejected readings, dropouts, staleness, a lost sensor) move nothing. So a
+response that lifts the heart beyond the gate is never absorbed, however long it lasts; what
+can be absorbed is a rise that stays under the gate, at most at the rise limit. A new game
+takes a new baseline as in fixed mode.
+
 **Debounce.** With ``arousal_on_samples`` / ``arousal_off_samples`` above 1 the level
 changes only after that many consecutive valid samples agree with the new level (high by the
 rule, or low); in between the previous level is kept. Invalid samples (arousal ``"unknown"``)
@@ -79,7 +99,8 @@ accepted reading arrives :class:`SensorRecovered` is emitted once.
 
 **Order of outputs** at one grid point: :class:`SensorLost` or :class:`SensorRecovered` (if
 any), :class:`HeartRateSample`, :class:`BaselineReady` (if this sample completed it),
-:class:`Arousal`. Every grid point yields exactly one sample and one arousal.
+:class:`Arousal`, :class:`BaselineMoved` (tracking only, if this sample moved the baseline).
+Every grid point yields exactly one sample and one arousal.
 """
 
 from __future__ import annotations
@@ -98,6 +119,7 @@ __all__ = [
     "READING_REASONS",
     "Arousal",
     "ArousalLevel",
+    "BaselineMoved",
     "BaselineReady",
     "HeartRatePipeline",
     "HeartRateSample",
@@ -177,6 +199,19 @@ class BaselineReady:
 
 
 @dataclass(frozen=True, slots=True)
+class BaselineMoved:
+    """A tracking baseline moved (``baseline: "tracking"`` only; a fixed one never moves).
+
+    Attributes:
+        t_ns: Grid time of the sample that moved it; the next sample is judged against it.
+        baseline_bpm: The baseline now.
+    """
+
+    t_ns: int
+    baseline_bpm: float
+
+
+@dataclass(frozen=True, slots=True)
 class Arousal:
     """The arousal level at one grid point (emitted with every sample).
 
@@ -217,7 +252,7 @@ class SensorRecovered:
     t_ns: int
 
 
-Output: TypeAlias = HeartRateSample | BaselineReady | Arousal | SensorLost | SensorRecovered
+Output: TypeAlias = HeartRateSample | BaselineReady | BaselineMoved | Arousal | SensorLost | SensorRecovered
 
 
 class HeartRatePipeline:
@@ -254,6 +289,15 @@ class HeartRatePipeline:
         self._slope_window: deque[float] = deque(maxlen=cfg.lag_slope_samples)
         self._baseline_values: list[float] | None = None
         self._baseline_bpm: float | None = None
+        self._tracking = cfg.baseline == "tracking"
+        self._resting_bpm = 0.0
+        self._gate_bpm = cfg.arousal_threshold_bpm if cfg.baseline_gate_bpm is None else cfg.baseline_gate_bpm
+        self._ready_ns = 0
+        self._track_after_ns = round(cfg.baseline_track_after_s * _NS_PER_S)
+        period_s = self._period_ns / _NS_PER_S
+        self._rest_gain = -math.expm1(-period_s / cfg.baseline_tau_s)
+        self._max_rise = cfg.baseline_max_rise_bpm_per_min * period_s / 60.0
+        self._max_fall = cfg.baseline_max_fall_bpm_per_min * period_s / 60.0
         self._lost = False
         self._accepted_since_lost = False
         self._high = False
@@ -280,7 +324,8 @@ class HeartRatePipeline:
 
     @property
     def baseline_bpm(self) -> float | None:
-        """The current game's baseline, or None before it is ready."""
+        """The current game's baseline (in tracking mode, where it is now), or None before it
+        is ready."""
         return self._baseline_bpm
 
     @property
@@ -503,6 +548,8 @@ class HeartRatePipeline:
             if len(self._baseline_values) == self._config.baseline_samples:
                 self._baseline_bpm = fmean(self._baseline_values)
                 self._baseline_values = None
+                self._resting_bpm = self._baseline_bpm
+                self._ready_ns = g_ns
                 self._high, self._run = False, 0
                 out.append(BaselineReady(g_ns, self._baseline_bpm, self._config.baseline_samples))
             out.append(Arousal(g_ns, "unknown", None))
@@ -511,7 +558,26 @@ class HeartRatePipeline:
             return [Arousal(g_ns, "unknown", None)]
         delta = value - self._baseline_bpm
         judged = delta + self._lag_term()
-        return [Arousal(g_ns, "high" if self._debounced(self._is_high(judged)) else "low", delta)]
+        out = [Arousal(g_ns, "high" if self._debounced(self._is_high(judged)) else "low", delta)]
+        if self._tracking:
+            out.extend(self._track(g_ns, value, delta))
+        return out
+
+    def _track(self, g_ns: int, value: float, delta: float) -> list[Output]:
+        """Move a tracking baseline by one valid sample (module docstring, "Tracking baseline")."""
+        assert self._baseline_bpm is not None
+        if delta > self._gate_bpm:
+            return []
+        self._resting_bpm += (value - self._resting_bpm) * self._rest_gain
+        if g_ns - self._ready_ns < self._track_after_ns:
+            return []
+        # The limit acts on the smooth resting estimate, not on each noisy sample: limiting
+        # per-sample steps, unequal up and down, would bias the baseline downwards.
+        step = min(max(self._resting_bpm - self._baseline_bpm, -self._max_fall), self._max_rise)
+        if step == 0.0:
+            return []
+        self._baseline_bpm += step
+        return [BaselineMoved(g_ns, self._baseline_bpm)]
 
     def _lag_term(self) -> float:
         """``tau * slope`` over the slope window (0 when compensation is off or the window is short)."""

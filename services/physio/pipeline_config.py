@@ -6,9 +6,14 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["MAX_GAP_S", "ArousalRule", "PipelineConfig"]
+__all__ = ["MAX_GAP_S", "ArousalRule", "BaselineMode", "PipelineConfig"]
 
 ArousalRule = Literal["above", "at_or_above", "abs"]
+
+BaselineMode = Literal["fixed", "tracking"]
+"""``fixed``: the paper's baseline, taken when a game starts and kept for the whole game;
+``tracking``: taken the same way, then moved with the person's resting rate
+(:mod:`services.physio.pipeline`, "Tracking baseline")."""
 
 MAX_GAP_S = 3600.0
 """The longest stretch without input, in seconds, that the output grid is walked through point
@@ -23,7 +28,9 @@ class PipelineConfig(BaseModel):
 
     The defaults reproduce the paper (2 Hz, a baseline of 10 valid readings, high arousal when
     a reading is more than 5 bpm above it) plus the artefact filter and staleness rules the
-    paper leaves open; those are this project's own choices.
+    paper leaves open, except that the baseline tracks the resting rate after a game's first
+    five minutes (``baseline: "fixed"`` is the paper's, kept for the whole game); those are this
+    project's own choices (measured in ``docs/physio.md``).
 
     Parameters:
         output_rate_hz: Rate of the output grid in Hz. Samples are emitted at integer
@@ -50,6 +57,24 @@ class PipelineConfig(BaseModel):
             :data:`MAX_GAP_S`.
         baseline_samples: Number of valid output samples after ``start_game`` whose mean is
             the baseline. The paper uses 10 (5 s at 2 Hz).
+        baseline: ``"tracking"`` (the default: it starts as that mean and follows the resting
+            heart rate; see the ``baseline_*`` settings below and
+            :mod:`services.physio.pipeline`) or ``"fixed"`` (the paper: that mean is the
+            baseline for the whole game).
+        baseline_tau_s: Tracking: time constant, in seconds, of the resting-rate estimate (an
+            exponential mean of the samples taken as resting).
+        baseline_gate_bpm: Tracking: a sample more than this above the baseline is not resting
+            and does not move it. None (the default) is ``arousal_threshold_bpm``: no sample
+            read as high moves it (but with ``arousal_rule: abs`` a heart far below the baseline
+            is read high and still moves it down: a fall is taken for rest). At most
+            ``arousal_threshold_bpm``.
+        baseline_track_after_s: Tracking: the baseline stays as taken for this long (the
+            resting estimate already follows), then tracks. In a game's first minutes a drift
+            has had little time to build, and what moves the heart is mostly the game.
+        baseline_max_rise_bpm_per_min: Tracking: the fastest the baseline may rise.
+        baseline_max_fall_bpm_per_min: Tracking: the fastest the baseline may fall. Faster
+            than the rise: arousal only raises the heart, so a heart below its baseline is a
+            resting rate that fell (the person settling), never a response.
         arousal_threshold_bpm: Threshold on ``bpm - baseline`` for high arousal (paper: 5).
         arousal_rule: How the threshold is applied: ``"above"`` is ``delta > threshold`` (the
             natural reading of the paper), ``"at_or_above"`` is ``delta >= threshold`` and
@@ -82,6 +107,12 @@ class PipelineConfig(BaseModel):
     jump_confirm_readings: int = Field(default=3, ge=2)
     stale_after_s: float = Field(default=2.0, gt=0.0, le=MAX_GAP_S)
     baseline_samples: int = Field(default=10, ge=1)
+    baseline: BaselineMode = "tracking"
+    baseline_tau_s: float = Field(default=60.0, gt=0.0, le=MAX_GAP_S)
+    baseline_gate_bpm: float | None = Field(default=None, ge=0.0)
+    baseline_track_after_s: float = Field(default=300.0, ge=0.0, le=MAX_GAP_S)
+    baseline_max_rise_bpm_per_min: float = Field(default=1.0, gt=0.0, le=60.0)
+    baseline_max_fall_bpm_per_min: float = Field(default=3.0, gt=0.0, le=60.0)
     arousal_threshold_bpm: float = Field(default=5.0, ge=0.0)
     arousal_rule: ArousalRule = "above"
     smoothing_samples: int = Field(default=1, ge=1)
@@ -95,6 +126,12 @@ class PipelineConfig(BaseModel):
     def _check_range(self) -> PipelineConfig:
         if self.min_bpm >= self.max_bpm:
             raise ValueError(f"min_bpm ({self.min_bpm}) must be below max_bpm ({self.max_bpm})")
+        gate = self.baseline_gate_bpm
+        if self.baseline == "tracking" and gate is not None and gate > self.arousal_threshold_bpm:
+            raise ValueError(
+                f"baseline_gate_bpm ({self.baseline_gate_bpm}) must be at most arousal_threshold_bpm "
+                f"({self.arousal_threshold_bpm}): a sample read as high would move the baseline"
+            )
         return self
 
     @property

@@ -4,7 +4,8 @@
 line, each with a ``type``:
 
 - ``header``: starts a session: ``format`` (``"brian.physio.recording"``), ``version`` (1),
-  ``source``, ``created`` (UTC, ISO 8601) and ``pipeline`` (the pipeline settings in force);
+  ``source``, ``created`` (UTC, ISO 8601) and ``pipeline`` (the pipeline settings in force;
+  settings without ``baseline`` were recorded before it had modes, and are read as ``fixed``);
 - inputs, in the order the pipeline got them: ``reading`` (``t_ns``, ``bpm``, ``contact``),
   ``tick`` (``t_ns``) and ``game_started`` (``t_ns``);
 - outputs: ``sample`` and ``sensor``, the published timeline
@@ -238,6 +239,9 @@ def _read_jsonl(text: TextIO, rec: Recording, session: int) -> None:
 def _pipeline_from(path: Path, line: int, data: Any) -> PipelineConfig | None:
     if data is None:
         return None
+    if isinstance(data, dict) and "baseline" not in data:
+        # Recorded before the baseline had modes: it was fixed, whatever the default is now.
+        data = {**data, "baseline": "fixed"}
     try:
         return PipelineConfig.model_validate(data)
     except ValidationError as exc:

@@ -14,6 +14,7 @@ from typing import Any, Literal, Protocol, TypeAlias
 
 from services.physio.pipeline import (
     Arousal,
+    BaselineMoved,
     BaselineReady,
     HeartRatePipeline,
     HeartRateSample,
@@ -39,7 +40,8 @@ class SampleEntry:
         reason: Why the sample is invalid.
         arousal: ``"high"``, ``"low"`` or ``"unknown"``.
         delta_bpm: Sample minus baseline, when arousal is known.
-        baseline_bpm: The game's baseline at that point, once ready.
+        baseline_bpm: The game's baseline at that point, once ready: the one ``delta_bpm`` is
+            against (with a tracking baseline, where it was when this sample was judged).
     """
 
     t_ns: int
@@ -120,7 +122,7 @@ class PhysioCore:
 
     @property
     def baseline_bpm(self) -> float | None:
-        """The current game's baseline, once ready."""
+        """The current game's baseline, once ready (a tracking one: where it is now)."""
         return self._baseline
 
     def feed(self, t_ns: int, bpm: object, contact: bool | None) -> list[Entry]:
@@ -176,6 +178,8 @@ class PhysioCore:
                 sample = o
             elif isinstance(o, Arousal):
                 flush(o)
+            elif isinstance(o, BaselineMoved):
+                self._baseline = o.baseline_bpm  # the next sample's; this one's was judged before
             elif isinstance(o, BaselineReady):
                 self._baseline = o.baseline_bpm
                 later.append(SensorEntry(o.t_ns, "baseline_ready", o.baseline_bpm, f"mean of {o.n} valid readings"))

@@ -79,3 +79,37 @@ def test_the_stand_in_robot_reacts_to_rounds_by_deliberations_settle_rule() -> N
     assert set(held.reaction_how) <= {"heart_responded", "settled", "person_acted", "sensor_lost", "dropped_game_over"}
     # Every round gets a reaction, except a last pair the closing line answers.
     assert len(held.reactions) + held.reaction_how["dropped_game_over"] == held.rounds
+
+
+def test_the_rows_measured_before_the_tracking_baseline_still_read_with_the_fixed_one() -> None:
+    from benchmarks.physio import DEFAULT_VARIANT, SWEEP_VARIANTS
+    from services.physio.pipeline_config import PipelineConfig
+
+    assert PipelineConfig().baseline == "tracking"
+    assert DEFAULT_VARIANT.pipeline.baseline == "fixed", "the fitted model's training games are unchanged"
+    for v in VARIANTS + SWEEP_VARIANTS:
+        assert v.pipeline.baseline == ("tracking" if v.name.endswith("_tracking") else "fixed"), v.name
+
+
+def test_a_slow_players_game_is_long_and_a_settling_heart_is_added_to_every_reading() -> None:
+    from benchmarks.physio import LONG_SLOW_PLAY, Variant, _settle_bpm
+    from services.physio.pipeline_config import PipelineConfig
+
+    assert _settle_bpm(None, 10.0) == 0.0 and _settle_bpm((12.0, 120.0), 0.0) == 12.0
+    assert _settle_bpm((12.0, 120.0), 120.0) == pytest.approx(12.0 / 2.718281828, rel=1e-6)
+    v = Variant("long", PipelineConfig(baseline="fixed"), slow_play=LONG_SLOW_PLAY, hr_settle=(12.0, 120.0))
+    g = play_game(load_profile("default"), 5, v)
+    assert g.duration_s > 15 * 60 and g == play_game(load_profile("default"), 5, v)
+    # Against the start's baseline the settled heart reads low all game: nothing is read high after 10 min.
+    assert not [p for p in g.points if p.t > 600 and p.arousal == "high"]
+
+
+def test_scripted_sessions_score_each_response_and_the_fixed_baseline_misses_them_after_a_settle() -> None:
+    from benchmarks.physio import BASELINE_MODES, EPISODES_MIN, run_sessions
+
+    r = run_sessions(["default"], 2, BASELINE_MODES)
+    assert set(r) == {f"{s}_{m}" for s in ("flat", "drift_up", "drift_down", "settle") for m in ("fixed", "tracking")}
+    assert len(r["flat_fixed"]["episode_high_each"]) == len(EPISODES_MIN)
+    assert r["settle_fixed"]["episode_high"] < 0.3 < 0.8 < r["settle_tracking"]["episode_high"]
+    assert r["drift_up_fixed"]["calm_high"] > 0.2 > r["drift_up_tracking"]["calm_high"]
+    assert r["flat_fixed"]["absorbed_bpm_max"] == 0.0 and r["flat_tracking"]["absorbed_bpm_max"] < 1.0

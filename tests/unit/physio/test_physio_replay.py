@@ -72,7 +72,8 @@ def test_a_messy_recording_rejects_its_garbage_rows_and_still_gives_the_known_an
 
 def test_a_live_recording_replays_to_exactly_the_timeline_the_live_service_published() -> None:
     rec = read_recording(FIXTURES / "ble_session.jsonl")
-    assert rec.header["source"] == "ble" and rec.pipeline == PipelineConfig()
+    # Recorded with the defaults of its day, before the baseline had modes: read as fixed.
+    assert rec.header["source"] == "ble" and rec.pipeline == PipelineConfig(baseline="fixed")
     assert {s for _, s, _ in sensor(rec.outputs)} == {"baseline_ready", "lost", "recovered"}
     assert any(e.arousal == "high" for e in rec.outputs if isinstance(e, SampleEntry))
     replayed = replay_offline(rec, tail_s=0.0)
