@@ -40,6 +40,10 @@ runs every configuration on tuning seed 100; pass 2 runs each learner's best
 ``SWEEP_FINALISTS`` on seed 101; the choice, per learner, is the best mean final return over
 both seeds, preferring among those within ``SWEEP_TOLERANCE`` of it the one that converges in
 the fewest episodes. Tuning uses its own evaluation games (seeds from ``SWEEP_EVAL_BASE``).
+With ``--score fresh`` (any of the three sweeps) "final return" in those rules is replaced by
+each run's final agent's mean return on ``SWEEP_FRESH_GAMES`` fresh games (``fresh_seeds``),
+the same for every run of both learners; the curves are still drawn on the tuning games, and
+"converges" is still theirs. Every sweep behind the presets used the default, ``curve``.
 
 The schedules sweep (``--sweep-schedules``, also with ``--learner``) tunes the learners'
 schedule options with the same two passes, seeds, games, budgets and choice: each learner's
@@ -112,6 +116,16 @@ SWEEP_TOLERANCE = 5.0
 SWEEP_FINALISTS = 3
 """Configurations per learner re-run on the second tuning seed."""
 MAX_FINAL_EPSILON = 0.05
+SWEEP_SCORES = ("curve", "fresh")
+"""What a sweep ranks configurations by (``--score``): ``curve``, the mean of the learning curve's
+last 20 % on the ``SWEEP_EVAL_BASE`` tuning games (every sweep so far); ``fresh``, the final
+agent's mean return on ``SWEEP_FRESH_GAMES`` games no curve has played (``docs/task-graph.md``,
+session 8: the curve's 20 games, shared by every configuration, reward what suits them)."""
+SWEEP_FRESH_GAMES = 300
+SWEEP_FRESH_BASE = 2_500_000
+"""Fresh game ``k`` is reset with seed ``SWEEP_FRESH_BASE + k``: disjoint from the evaluation
+(``1_000_000 + k``), tuning (``2_000_000 + k``), test and further (``3_000_000 + k`` to
+``5_000_000 + k``) and refresh (``6_000_000 + seed``) games."""
 
 # The schedules sweep (``--sweep-schedules``): each learner's best configurations of the grid
 # above crossed with the schedule options. Its bases are each learner's pass-1 top
@@ -618,20 +632,34 @@ def discount_grid(plan: Plan, learners: Sequence[Algorithm] = ("maxq", "flat"),
     return grid, skipped
 
 
-def summarise_configs(results: Sequence[RunResult], algorithm: Algorithm) -> list[dict[str, Any]]:
-    """One row per configuration of ``algorithm``: mean final return over its seeds and more."""
-    rows: dict[LearnerSettings, list[Curve]] = {}
+def _score_key(score: str) -> str:
+    """The row field a sweep scored by ``score`` ranks by."""
+    if score not in SWEEP_SCORES:
+        raise ValueError(f"unknown sweep score {score!r}: one of {', '.join(SWEEP_SCORES)}")
+    return "final_return" if score == "curve" else "fresh_return"
+
+
+def summarise_configs(results: Sequence[RunResult], algorithm: Algorithm, score: str = "curve",
+                      ) -> list[dict[str, Any]]:
+    """One row per configuration of ``algorithm``, best ``score`` first: mean final return over
+    its seeds, the final agents' mean return on the fresh games (None when they played none) and
+    more."""
+    key = _score_key(score)
+    rows: dict[LearnerSettings, list[RunResult]] = {}
     for r in results:
         if r.spec.algorithm == algorithm:
-            rows.setdefault(r.spec.settings, []).append(r.curve)
+            rows.setdefault(r.spec.settings, []).append(r)
     table = []
-    for s, curves in rows.items():
+    for s, runs in rows.items():
+        curves = [r.curve for r in runs]
         conv = [c.converged_at() for c in curves]
+        fresh = [r.test.mean_return for r in runs if r.test is not None]
         table.append({**asdict(s), "seeds": [c.seed for c in curves],
                       "final_return": round(statistics.fmean(c.final_return() for c in curves), 2),
+                      "fresh_return": round(statistics.fmean(fresh), 2) if len(fresh) == len(runs) else None,
                       "episodes_to_converge": _median_or_none(conv), "per_seed_converge": conv,
                       "table_entries": round(statistics.fmean(c.entries[-1] for c in curves))})
-    return sorted(table, key=lambda row: -row["final_return"])
+    return sorted(table, key=lambda row: -(row[key] if row[key] is not None else -math.inf))
 
 
 def settings_of(row: dict[str, Any]) -> LearnerSettings:
@@ -639,12 +667,14 @@ def settings_of(row: dict[str, Any]) -> LearnerSettings:
     return LearnerSettings(**{f.name: row[f.name] for f in fields(LearnerSettings)})
 
 
-def choose(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The best final return; among rows within ``SWEEP_TOLERANCE`` of it, the fastest to converge."""
-    best = max(row["final_return"] for row in rows)
-    near = [row for row in rows if row["final_return"] >= best - SWEEP_TOLERANCE]
+def choose(rows: Sequence[dict[str, Any]], score: str = "curve") -> dict[str, Any]:
+    """The best ``score`` (the final return, or the fresh games' return); among rows within
+    ``SWEEP_TOLERANCE`` of it, the fastest to converge."""
+    key = _score_key(score)
+    best = max(row[key] for row in rows)
+    near = [row for row in rows if row[key] >= best - SWEEP_TOLERANCE]
     return min(near, key=lambda row: (row["episodes_to_converge"] is None, row["episodes_to_converge"] or 0,
-                                      -row["final_return"]))
+                                      -row[key]))
 
 
 def schedule_bases(algorithm: Algorithm) -> list[LearnerSettings]:
@@ -652,9 +682,14 @@ def schedule_bases(algorithm: Algorithm) -> list[LearnerSettings]:
     return [LearnerSettings(alpha=a, epsilon_decay=d, initial_value=i) for a, d, i in SCHEDULE_BASES[algorithm]]
 
 
+def fresh_seeds() -> tuple[int, ...]:
+    """The fresh games of a ``fresh``-scored sweep, the same for every run of both learners."""
+    return tuple(SWEEP_FRESH_BASE + k for k in range(SWEEP_FRESH_GAMES))
+
+
 def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("maxq", "flat"),
           grid_of: Any = sweep_grid, incumbents: Callable[[Algorithm], Sequence[LearnerSettings]] | None = None,
-          ) -> dict[str, Any]:
+          score: str = "curve") -> dict[str, Any]:
     """Both passes of the sweep: every configuration on the first tuning seed, then the best
     ``SWEEP_FINALISTS`` of each learner on the second one, and the choice among those.
 
@@ -663,26 +698,31 @@ def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("max
         incumbents: Configurations of each learner that go to pass 2 whatever their pass-1 rank
             (the schedules sweep's bases: the full sweep's finalists, which have two tuning
             seeds' results there, so that a new option must beat them on both seeds, not on one).
+        score: What configurations are ranked by (``SWEEP_SCORES``); with ``fresh`` every run's
+            final agent also plays :func:`fresh_seeds`.
     """
+    _score_key(score)
+    played = fresh_seeds() if score == "fresh" else ()
     sweep_plan = plan.for_sweep()
     grid, skipped = grid_of(plan, learners)
     log(f"sweep pass 1: {len(grid)} configurations on seed {SWEEP_SEEDS[0]}; {len(skipped)} skipped")
-    first = run_all([RunSpec(a, s, SWEEP_SEEDS[0], plan.episodes(a), sweep_plan.protocol(a))
+    first = run_all([RunSpec(a, s, SWEEP_SEEDS[0], plan.episodes(a), sweep_plan.protocol(a), played)
                      for a, s in grid], pool, log)
     finalists: list[tuple[Algorithm, LearnerSettings]] = []
     for algorithm in learners:
-        chosen = [settings_of(row) for row in summarise_configs(first, algorithm)[:SWEEP_FINALISTS]]
+        chosen = [settings_of(row) for row in summarise_configs(first, algorithm, score)[:SWEEP_FINALISTS]]
         if incumbents is not None:
             chosen += [s for s in incumbents(algorithm) if s not in chosen]
         finalists += [(algorithm, s) for s in chosen]
     log(f"sweep pass 2: {len(finalists)} finalists on seeds {SWEEP_SEEDS[1:]}")
-    second = run_all([RunSpec(a, s, seed, plan.episodes(a), sweep_plan.protocol(a))
+    second = run_all([RunSpec(a, s, seed, plan.episodes(a), sweep_plan.protocol(a), played)
                       for a, s in finalists for seed in SWEEP_SEEDS[1:]], pool, log)
-    out: dict[str, Any] = {"skipped": skipped}
+    out: dict[str, Any] = {"score": score, "skipped": skipped}
     for algorithm in learners:
         keep = {s for a, s in finalists if a == algorithm}
-        finals = summarise_configs([r for r in first if r.spec.settings in keep] + list(second), algorithm)
-        out[algorithm] = {"pass1": summarise_configs(first, algorithm), "finalists": finals, "chosen": choose(finals)}
+        finals = summarise_configs([r for r in first if r.spec.settings in keep] + list(second), algorithm, score)
+        out[algorithm] = {"pass1": summarise_configs(first, algorithm, score), "finalists": finals,
+                          "chosen": choose(finals, score)}
     return out
 
 
@@ -694,12 +734,14 @@ def render_sweep(result: dict[str, Any], console: Console) -> None:
             continue
         for name, rows in (("pass 1", part["pass1"]), ("finalists", part["finalists"])):
             t = Table("alpha", "decay", "init", "eps floor", "alpha schedule", "gamma/s", "final return",
-                      "episodes to converge", "per seed", "entries", title=f"sweep {name}: {algorithm}")
+                      "fresh games", "episodes to converge", "per seed", "entries",
+                      title=f"sweep {name}: {algorithm} (ranked by {result.get('score', 'curve')})")
             for row in rows:
                 mark = " *" if name == "finalists" and row == part["chosen"] else ""
                 t.add_row(f"{row['alpha']:g}", f"{row['epsilon_decay']:g}", f"{row['initial_value']:g}",
                           f"{row['epsilon_floor']:g}", _alpha_schedule(row), f"{row['gamma']:g}",
                           f"{row['final_return']:.1f}{mark}",
+                          "-" if row.get("fresh_return") is None else f"{row['fresh_return']:.1f}",
                           _fmt(row["episodes_to_converge"]),
                           _list(row["per_seed_converge"]), str(row["table_entries"]))
             console.print(t)
@@ -744,6 +786,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--seeds", type=int, help="Number of reported seeds (from 0)")
     ap.add_argument("--learner", choices=("maxq", "flat", "both"), default="both",
                     help="With a sweep: sweep this learner only (default: both)")
+    ap.add_argument("--score", choices=SWEEP_SCORES, default="curve",
+                    help="With a sweep: rank configurations by the curve's last 20%% on the tuning games "
+                         f"(curve, the default) or by the final agent on {SWEEP_FRESH_GAMES} fresh games (fresh)")
     return ap.parse_args(argv)
 
 
@@ -773,18 +818,18 @@ def main(argv: list[str] | None = None) -> int:
             learners: tuple[Algorithm, ...] = ("maxq", "flat") if args.learner == "both" else (args.learner,)
             grid: dict[str, Any]
             if args.sweep_discount:
-                result = sweep(plan, pool, log, learners, discount_grid, discount_bases)
+                result = sweep(plan, pool, log, learners, discount_grid, discount_bases, args.score)
                 grid = {"bases": {a: [asdict(s) for s in discount_bases(a)] for a in learners},
                         "gamma_per_s": DISCOUNT_GAMMAS}
                 kind = "-discount"
             elif args.sweep_schedules:
-                result = sweep(plan, pool, log, learners, schedule_grid, schedule_bases)
+                result = sweep(plan, pool, log, learners, schedule_grid, schedule_bases, args.score)
                 grid = {"bases": SCHEDULE_BASES, "epsilon_floor": SCHEDULE_EPSILON_FLOORS,
                         "alpha_floor_share": SCHEDULE_ALPHA_FLOORS,
                         "alpha_decay": {a: alpha_decay_for(plan.episodes(a)) for a in learners}}
                 kind = "-schedules"
             else:
-                result = sweep(plan, pool, log, learners)
+                result = sweep(plan, pool, log, learners, score=args.score)
                 grid = {"alpha": SWEEP_ALPHAS, "epsilon_decay": SWEEP_DECAYS, "initial_value": SWEEP_INITS}
                 kind = ""
             render_sweep(result, Console())

@@ -9,19 +9,30 @@ from typing import Any
 import pytest
 
 from benchmarks import learning
-from services.deliberation.training import Curve, LearnerSettings
+from services.deliberation.training import Curve, EvalResult, LearnerSettings
 
 
 def run_fake_sweep(monkeypatch: pytest.MonkeyPatch, score: Callable[[LearnerSettings, int], float],
-                   grid_of: Any, incumbents: Callable[[Any], Sequence[LearnerSettings]]) -> dict[str, Any]:
+                   grid_of: Any, incumbents: Callable[[Any], Sequence[LearnerSettings]] | None,
+                   fresh: Callable[[LearnerSettings, int], float] | None = None, by: str = "curve",
+                   specs: list[learning.RunSpec] | None = None) -> dict[str, Any]:
     """Both passes of the sweep over ``grid_of`` for both learners, each run's final return being
-    ``score(settings, tuning seed)``."""
+    ``score(settings, tuning seed)`` and, when it is given, its final agent's return on the fresh
+    games ``fresh(settings, tuning seed)``; ``by`` is the sweep's score; every run's spec is
+    appended to ``specs``."""
 
     def fake_run(spec: learning.RunSpec) -> learning.RunResult:
+        if specs is not None:
+            specs.append(spec)
         value = score(spec.settings, spec.seed)
         curve = Curve(spec.algorithm, spec.seed, spec.settings, episodes=[0, 1], returns=[value, value],
                       entries=[1, 1])
-        return learning.RunResult(spec, curve, None, 0.0)
+        played = None
+        if fresh is not None and spec.test_seeds:
+            f = fresh(spec.settings, spec.seed)
+            played = EvalResult(mean_return=f, undesired=0.0, steps=0.0, truncated=0.0,
+                                returns=(f,) * len(spec.test_seeds))
+        return learning.RunResult(spec, curve, played, 0.0)
 
     monkeypatch.setattr(learning, "run_one", fake_run)
-    return learning.sweep(learning.Plan(), None, lambda _: None, ("maxq", "flat"), grid_of, incumbents)
+    return learning.sweep(learning.Plan(), None, lambda _: None, ("maxq", "flat"), grid_of, incumbents, score=by)

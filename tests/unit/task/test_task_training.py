@@ -163,6 +163,55 @@ def test_the_sweep_prefers_the_faster_of_equally_good_configurations() -> None:
     assert learning.choose(rows) == rows[1]
 
 
+def test_the_fresh_score_chooses_by_the_final_agents_return_on_games_no_curve_has_seen(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A configuration that does well on the tuning games and badly on fresh ones (what the 20
+    tuning games' curve rewards by chance) loses to one that does well on fresh games, for both
+    learners, with ``--score fresh``; the curve score keeps the old choice."""
+    from tests.harness.fake_sweep import run_fake_sweep
+
+    lucky = learning.LearnerSettings(alpha=0.2, epsilon_decay=0.98, initial_value=1.0)  # in both grids
+    sound = learning.LearnerSettings(alpha=0.05, epsilon_decay=0.99, initial_value=0.0)
+    curve = lambda s, seed: 60.0 if s == lucky else 50.0 if s == sound else 10.0  # noqa: E731
+    fresh = lambda s, seed: 30.0 if s == lucky else 45.0 if s == sound else 5.0  # noqa: E731
+    specs: list[learning.RunSpec] = []
+    by_curve = run_fake_sweep(monkeypatch, curve, learning.sweep_grid, None, fresh)
+    by_fresh = run_fake_sweep(monkeypatch, curve, learning.sweep_grid, None, fresh, by="fresh", specs=specs)
+    for algorithm in ("maxq", "flat"):
+        assert learning.settings_of(by_curve[algorithm]["chosen"]) == lucky
+        assert learning.settings_of(by_fresh[algorithm]["chosen"]) == sound
+        chosen = by_fresh[algorithm]["chosen"]
+        assert chosen["fresh_return"] == 45.0 and chosen["final_return"] == 50.0
+        assert [row["fresh_return"] for row in by_fresh[algorithm]["pass1"]][:2] == [45.0, 30.0]
+    assert by_fresh["score"] == "fresh" and by_curve["score"] == "curve"
+    # every run of the fresh sweep, of both learners, plays the same fresh games
+    assert {spec.test_seeds for spec in specs} == {learning.fresh_seeds()}
+    assert len(learning.fresh_seeds()) == learning.SWEEP_FRESH_GAMES
+
+
+def test_the_fresh_games_are_disjoint_from_every_other_set() -> None:
+    fresh = set(learning.fresh_seeds())
+    plan = learning.Plan()
+    others = (set(plan.protocol("maxq").seeds()) | set(plan.for_sweep().protocol("flat").seeds())
+              | {plan.test_seed_base + k for k in range(plan.test_games)}
+              | {b + k for b in (4_000_000, 5_000_000) for k in range(200)})
+    assert not fresh & others
+    from services.deliberation.training import REFRESH_SEED_BASE
+    assert not fresh & set(range(REFRESH_SEED_BASE, REFRESH_SEED_BASE + 1000))
+    assert all(s < REFRESH_SEED_BASE for s in fresh)
+
+
+def test_the_curve_score_needs_no_fresh_games(monkeypatch: pytest.MonkeyPatch) -> None:
+    from tests.harness.fake_sweep import run_fake_sweep
+
+    specs: list[learning.RunSpec] = []
+    result = run_fake_sweep(monkeypatch, lambda s, seed: s.alpha, learning.sweep_grid, None, specs=specs)
+    assert all(spec.test_seeds == () for spec in specs)
+    assert all(row["fresh_return"] is None for row in result["maxq"]["pass1"])
+    with pytest.raises(ValueError, match="score"):
+        learning.choose(result["maxq"]["pass1"], "median")
+
+
 def _played(returns: list[float]) -> EvalResult:
     return EvalResult(mean_return=sum(returns) / len(returns), undesired=0.0, steps=0.0, truncated=0.0,
                       returns=tuple(returns))
