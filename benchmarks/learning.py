@@ -43,7 +43,10 @@ the fewest episodes. Tuning uses its own evaluation games (seeds from ``SWEEP_EV
 With ``--score fresh`` (any of the three sweeps) "final return" in those rules is replaced by
 each run's final agent's mean return on ``SWEEP_FRESH_GAMES`` fresh games (``fresh_seeds``),
 the same for every run of both learners; the curves are still drawn on the tuning games, and
-"converges" is still theirs. Every sweep behind the presets used the default, ``curve``.
+"converges" is still theirs. Every sweep behind the presets used the default, ``curve``. The
+schedules and discount sweeps' bases (``SCHEDULE_BASES``, ``DISCOUNT_BASES``) are what the
+curve-scored sweeps before them chose: a fresh-scored chain must re-derive them from its own
+earlier stages.
 
 The schedules sweep (``--sweep-schedules``, also with ``--learner``) tunes the learners'
 schedule options with the same two passes, seeds, games, budgets and choice: each learner's
@@ -230,6 +233,7 @@ class RunSpec:
     episodes: int
     protocol: EvalProtocol
     test_seeds: tuple[int, ...] = ()
+    fresh_seeds: tuple[int, ...] = ()
 
 
 @dataclass
@@ -243,6 +247,7 @@ class RunResult:
     test_hierarchical_greedy: EvalResult | None = None
     refreshed_eval: EvalResult | None = None
     refreshed_test: EvalResult | None = None
+    fresh: EvalResult | None = None
 
 
 def run_one(spec: RunSpec) -> RunResult:
@@ -256,6 +261,7 @@ def run_one(spec: RunSpec) -> RunResult:
     """
     start = time.perf_counter()
     curve, agent = learning_curve(spec.algorithm, spec.settings, spec.seed, spec.episodes, spec.protocol)
+    fresh = evaluate_agent(agent, make_env(), spec.fresh_seeds) if spec.fresh_seeds else None
     test = evaluate_agent(agent, make_env(), spec.test_seeds) if spec.test_seeds else None
     greedy = refreshed_eval = refreshed_test = None
     if spec.test_seeds and spec.algorithm == "maxq":
@@ -264,7 +270,7 @@ def run_one(spec: RunSpec) -> RunResult:
             refresh_root_values(agent, spec.seed)  # in place: the other figures are taken already
             refreshed_eval = evaluate_agent(agent, make_env(), spec.protocol.seeds())
             refreshed_test = evaluate_agent(agent, make_env(), spec.test_seeds)
-    return RunResult(spec, curve, test, time.perf_counter() - start, greedy, refreshed_eval, refreshed_test)
+    return RunResult(spec, curve, test, time.perf_counter() - start, greedy, refreshed_eval, refreshed_test, fresh)
 
 
 def run_all(specs: Sequence[RunSpec], pool: Any, log: Any) -> list[RunResult]:
@@ -653,7 +659,7 @@ def summarise_configs(results: Sequence[RunResult], algorithm: Algorithm, score:
     for s, runs in rows.items():
         curves = [r.curve for r in runs]
         conv = [c.converged_at() for c in curves]
-        fresh = [r.test.mean_return for r in runs if r.test is not None]
+        fresh = [r.fresh.mean_return for r in runs if r.fresh is not None]
         table.append({**asdict(s), "seeds": [c.seed for c in curves],
                       "final_return": round(statistics.fmean(c.final_return() for c in curves), 2),
                       "fresh_return": round(statistics.fmean(fresh), 2) if len(fresh) == len(runs) else None,
@@ -671,6 +677,10 @@ def choose(rows: Sequence[dict[str, Any]], score: str = "curve") -> dict[str, An
     """The best ``score`` (the final return, or the fresh games' return); among rows within
     ``SWEEP_TOLERANCE`` of it, the fastest to converge."""
     key = _score_key(score)
+    missing = [row for row in rows if row[key] is None]
+    if missing:
+        raise ValueError(f"cannot choose by the {score} score: {len(missing)} of {len(rows)} configurations "
+                         "have none (a fresh score needs every run to have played the fresh games)")
     best = max(row[key] for row in rows)
     near = [row for row in rows if row[key] >= best - SWEEP_TOLERANCE]
     return min(near, key=lambda row: (row["episodes_to_converge"] is None, row["episodes_to_converge"] or 0,
@@ -706,7 +716,7 @@ def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("max
     sweep_plan = plan.for_sweep()
     grid, skipped = grid_of(plan, learners)
     log(f"sweep pass 1: {len(grid)} configurations on seed {SWEEP_SEEDS[0]}; {len(skipped)} skipped")
-    first = run_all([RunSpec(a, s, SWEEP_SEEDS[0], plan.episodes(a), sweep_plan.protocol(a), played)
+    first = run_all([RunSpec(a, s, SWEEP_SEEDS[0], plan.episodes(a), sweep_plan.protocol(a), fresh_seeds=played)
                      for a, s in grid], pool, log)
     finalists: list[tuple[Algorithm, LearnerSettings]] = []
     for algorithm in learners:
@@ -715,7 +725,7 @@ def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("max
             chosen += [s for s in incumbents(algorithm) if s not in chosen]
         finalists += [(algorithm, s) for s in chosen]
     log(f"sweep pass 2: {len(finalists)} finalists on seeds {SWEEP_SEEDS[1:]}")
-    second = run_all([RunSpec(a, s, seed, plan.episodes(a), sweep_plan.protocol(a), played)
+    second = run_all([RunSpec(a, s, seed, plan.episodes(a), sweep_plan.protocol(a), fresh_seeds=played)
                       for a, s in finalists for seed in SWEEP_SEEDS[1:]], pool, log)
     out: dict[str, Any] = {"score": score, "skipped": skipped}
     for algorithm in learners:
@@ -738,10 +748,11 @@ def render_sweep(result: dict[str, Any], console: Console) -> None:
                       title=f"sweep {name}: {algorithm} (ranked by {result.get('score', 'curve')})")
             for row in rows:
                 mark = " *" if name == "finalists" and row == part["chosen"] else ""
+                ranked_fresh = result.get("score") == "fresh"
                 t.add_row(f"{row['alpha']:g}", f"{row['epsilon_decay']:g}", f"{row['initial_value']:g}",
                           f"{row['epsilon_floor']:g}", _alpha_schedule(row), f"{row['gamma']:g}",
-                          f"{row['final_return']:.1f}{mark}",
-                          "-" if row.get("fresh_return") is None else f"{row['fresh_return']:.1f}",
+                          f"{row['final_return']:.1f}{'' if ranked_fresh else mark}",
+                          "-" if row.get("fresh_return") is None else f"{row['fresh_return']:.1f}{mark if ranked_fresh else ''}",
                           _fmt(row["episodes_to_converge"]),
                           _list(row["per_seed_converge"]), str(row["table_entries"]))
             console.print(t)
@@ -836,6 +847,8 @@ def main(argv: list[str] | None = None) -> int:
             out = {"benchmark": f"{BENCHMARK}-sweep{kind}",
                    "grid": grid,
                    "tuning_seeds": SWEEP_SEEDS, "tuning_eval_seed_base": SWEEP_EVAL_BASE,
+                   "fresh_games": SWEEP_FRESH_GAMES if args.score == "fresh" else 0,
+                   "fresh_seed_base": SWEEP_FRESH_BASE,
                    "tolerance": SWEEP_TOLERANCE, **result, "plan": asdict(plan.for_sweep()), "machine": info,
                    "total_s": round(time.perf_counter() - t0, 1)}
             print(json.dumps(out), flush=True)

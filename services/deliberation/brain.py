@@ -58,7 +58,8 @@ GUEST = "guest"
 def guest_of(robot: str) -> str:
     """The user id of whoever plays ``robot`` without a name: each robot's guest has values of
     its own, so two anonymous games at once never learn into (or roll back) one set of values.
-    Robot ids cannot contain ``@``, so no robot's guest is another's."""
+    Robot ids cannot contain ``@``, so no robot's guest is another's, and a start naming an id
+    that begins ``guest@`` is refused, so no person's values are a guest's."""
     return f"{GUEST}@{robot}"
 
 

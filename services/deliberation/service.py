@@ -28,7 +28,7 @@ from common.messages.speech import Utterance
 from common.messages.vision import BoardState, CardEvent
 from common.service import ServeError, Service, on, serve
 from common.topics import check_robot
-from services.deliberation.brain import RobotBrain
+from services.deliberation.brain import GUEST, RobotBrain
 from services.deliberation.config import DeliberationConfig
 from services.deliberation.emotion import emotion_for
 from services.deliberation.learned import MaxQPolicy, Update, parse_state
@@ -201,6 +201,9 @@ class DeliberationService(Service):
     def game_request(self, req: GameRequest, env: Envelope | None) -> GameReply:
         """Start, stop or inspect this robot's game."""
         user_id = _storable(req.user_id)
+        if req.op == "start" and user_id is not None and user_id.startswith(f"{GUEST}@"):
+            raise ServeError("invalid", f"user id {user_id!r}: ids beginning {GUEST}@ are the robots' "
+                                        "anonymous players; start without a user_id to play as the guest")
         if req.op == "start" and user_id is not None:
             # One person, one game: two would learn into one set of values at once. Anonymous
             # games are each robot's own guest (guest_of), so they never share values.

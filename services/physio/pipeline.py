@@ -71,8 +71,9 @@ person settling after sitting down does not decide arousal in a long game. After
 sample has been judged against the baseline (its arousal and ``delta_bpm`` are against the
 baseline before the update):
 
-1. a sample more than ``baseline_gate_bpm`` above the baseline (default: the arousal
-   threshold, so a sample read high) is not resting and moves nothing;
+1. a sample the arousal rule reads high (as judged, with the lag term, before debounce; with
+   ``abs`` that includes a heart far below the baseline), or more than ``baseline_gate_bpm``
+   above it (default: the arousal threshold), is not resting and moves nothing;
 2. any other sample moves a resting estimate ``r`` by ``(value - r) * (1 - exp(-dt /
    baseline_tau_s))``, ``dt`` the grid period;
 3. from ``baseline_track_after_s`` after the baseline was taken (before, it stays as taken,
@@ -262,7 +263,8 @@ class HeartRatePipeline:
     due, in time order; none of them blocks or reads a clock.
 
     Args:
-        config: The pipeline parameters; the defaults reproduce the paper.
+        config: The pipeline parameters; the defaults are the paper's but for the tracking baseline
+            (``baseline: "fixed"`` is the paper's).
     """
 
     def __init__(self, config: PipelineConfig | None = None) -> None:
@@ -560,13 +562,15 @@ class HeartRatePipeline:
         judged = delta + self._lag_term()
         out = [Arousal(g_ns, "high" if self._debounced(self._is_high(judged)) else "low", delta)]
         if self._tracking:
-            out.extend(self._track(g_ns, value, delta))
+            out.extend(self._track(g_ns, value, delta, self._is_high(judged)))
         return out
 
-    def _track(self, g_ns: int, value: float, delta: float) -> list[Output]:
+    def _track(self, g_ns: int, value: float, delta: float, read_high: bool) -> list[Output]:
         """Move a tracking baseline by one valid sample (module docstring, "Tracking baseline")."""
         assert self._baseline_bpm is not None
-        if delta > self._gate_bpm:
+        # What the rule reads high (before debounce: with the lag term, at the threshold with
+        # at_or_above, far below with abs) is never rest, whatever the gate.
+        if read_high or delta > self._gate_bpm:
             return []
         self._resting_bpm += (value - self._resting_bpm) * self._rest_gain
         if g_ns - self._ready_ns < self._track_after_ns:

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["MAX_GAP_S", "ArousalRule", "BaselineMode", "PipelineConfig"]
+__all__ = ["MAX_GAP_S", "MIN_TRACKING_GATE_BPM", "ArousalRule", "BaselineMode", "PipelineConfig"]
 
 ArousalRule = Literal["above", "at_or_above", "abs"]
 
@@ -14,6 +14,10 @@ BaselineMode = Literal["fixed", "tracking"]
 """``fixed``: the paper's baseline, taken when a game starts and kept for the whole game;
 ``tracking``: taken the same way, then moved with the person's resting rate
 (:mod:`services.physio.pipeline`, "Tracking baseline")."""
+
+MIN_TRACKING_GATE_BPM = 1.0
+"""The lowest gate a tracking baseline accepts: resting samples scatter about 1-2 bpm either side
+of the resting rate, and a gate much under that takes only the lower side for rest."""
 
 MAX_GAP_S = 3600.0
 """The longest stretch without input, in seconds, that the output grid is walked through point
@@ -65,9 +69,9 @@ class PipelineConfig(BaseModel):
             exponential mean of the samples taken as resting).
         baseline_gate_bpm: Tracking: a sample more than this above the baseline is not resting
             and does not move it. None (the default) is ``arousal_threshold_bpm``: no sample
-            read as high moves it (but with ``arousal_rule: abs`` a heart far below the baseline
-            is read high and still moves it down: a fall is taken for rest). At most
-            ``arousal_threshold_bpm``.
+            read as high moves it, by any rule: with ``arousal_rule: abs`` a heart far below
+            the baseline does not move it either). At most ``arousal_threshold_bpm``, and at
+            least :data:`MIN_TRACKING_GATE_BPM` (also the threshold, when this is None).
         baseline_track_after_s: Tracking: the baseline stays as taken for this long (the
             resting estimate already follows), then tracks. In a game's first minutes a drift
             has had little time to build, and what moves the heart is mostly the game.
@@ -131,6 +135,13 @@ class PipelineConfig(BaseModel):
             raise ValueError(
                 f"baseline_gate_bpm ({self.baseline_gate_bpm}) must be at most arousal_threshold_bpm "
                 f"({self.arousal_threshold_bpm}): a sample read as high would move the baseline"
+            )
+        effective = self.arousal_threshold_bpm if gate is None else gate
+        if self.baseline == "tracking" and effective < MIN_TRACKING_GATE_BPM:
+            raise ValueError(
+                f"the tracking baseline's gate ({effective:g} bpm: baseline_gate_bpm, or arousal_threshold_bpm "
+                f"when it is unset) must be at least {MIN_TRACKING_GATE_BPM:g} bpm: below that only samples at "
+                "or under the baseline are taken for rest, so it could only fall (use baseline: fixed)"
             )
         return self
 

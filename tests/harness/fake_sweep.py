@@ -28,11 +28,11 @@ def run_fake_sweep(monkeypatch: pytest.MonkeyPatch, score: Callable[[LearnerSett
         curve = Curve(spec.algorithm, spec.seed, spec.settings, episodes=[0, 1], returns=[value, value],
                       entries=[1, 1])
         played = None
-        if fresh is not None and spec.test_seeds:
+        if fresh is not None and spec.fresh_seeds:
             f = fresh(spec.settings, spec.seed)
             played = EvalResult(mean_return=f, undesired=0.0, steps=0.0, truncated=0.0,
-                                returns=(f,) * len(spec.test_seeds))
-        return learning.RunResult(spec, curve, played, 0.0)
+                                returns=(f,) * len(spec.fresh_seeds))
+        return learning.RunResult(spec, curve, None, 0.0, fresh=played)
 
     monkeypatch.setattr(learning, "run_one", fake_run)
     return learning.sweep(learning.Plan(), None, lambda _: None, ("maxq", "flat"), grid_of, incumbents, score=by)

@@ -112,7 +112,8 @@ def replay_offline(
 
     Args:
         recording: The session to play.
-        config: Pipeline settings; default: the recording's own, else the paper's defaults.
+        config: Pipeline settings; default: the recording's own, else ``PipelineConfig()`` (the
+            tracking baseline; a recording whose pipeline header predates it replays as fixed).
         games: As ``replay.games``.
         tail_s: As ``replay.tail_s``.
     """

@@ -154,6 +154,38 @@ def test_a_heart_above_the_gate_never_moves_the_baseline_however_long_it_stays()
     assert {a.level for a in out if isinstance(a, Arousal) and a.t_ns > 5 * S} == {"high"}
 
 
+@pytest.mark.parametrize("config", [
+    PipelineConfig(arousal_rule="at_or_above"),  # a whole-number reading exactly at the threshold
+    PipelineConfig(arousal_rule="abs"),  # a heart far below the baseline
+    PipelineConfig(lag_compensation_s=10.0),  # read high on the slope before the level gets there
+], ids=["at_or_above", "abs", "lag"])
+def test_no_sample_the_rule_reads_high_moves_the_baseline(config: PipelineConfig) -> None:
+    """What the arousal rule reads high is never taken for rest, whichever rule and compensation."""
+    if config.arousal_rule == "at_or_above":
+        level = [70.0 + config.arousal_threshold_bpm] * (2 * 60 * 30)
+    elif config.arousal_rule == "abs":
+        level = [70.0 - config.arousal_threshold_bpm - 3.0] * (2 * 60 * 30)
+    else:  # after the first minutes, a climb to just under the threshold: read high on the way
+        level = [70.0 + min(4.5, max(0.0, 0.1 * (i - 2 * 60 * 6))) for i in range(2 * 60 * 30)]
+    out = play(config, [(0.5 * (i + 1), 70.0) for i in range(10)]
+               + [(5.0 + 0.5 * (i + 1), bpm) for i, bpm in enumerate(level)])
+    read_high = [a.t_ns for a in out if isinstance(a, Arousal) and a.level == "high"]
+    assert read_high, "the case reads high somewhere (or it tests nothing)"
+    moved = {o.t_ns for o in out if isinstance(o, BaselineMoved)}
+    assert not moved & set(read_high)
+    if config.lag_compensation_s is None:  # the lag case ends at rest 4.5 bpm up, which may be taken
+        assert baseline_at(out, 35 * 60) == 70.0  # held high all along: never absorbed
+
+
+@pytest.mark.parametrize("kwargs", [{"baseline_gate_bpm": 0.0}, {"arousal_threshold_bpm": 0.0},
+                                    {"baseline_gate_bpm": 0.5}])
+def test_a_gate_that_would_let_only_falls_in_is_refused(kwargs: dict[str, float]) -> None:
+    """With a gate at (or about) 0 only samples at or below the baseline feed it: it can only fall."""
+    with pytest.raises(pydantic.ValidationError, match="gate"):
+        PipelineConfig(baseline="tracking", **kwargs)
+    PipelineConfig(baseline="fixed", **kwargs)  # the fixed baseline has no gate
+
+
 def test_the_baseline_moves_no_faster_than_its_limits() -> None:
     cfg = TRACKING
     period_s = cfg.period_ns / S

@@ -284,3 +284,17 @@ def test_each_robots_anonymous_player_learns_into_values_of_its_own(make) -> Non
         svc.game_request(GameRequest(op="stop"), None)
     listed = {u["user_id"] for u in svc.users_request(UsersRequest(op="list"), None).users}
     assert {"guest@r1", "guest@r2"} <= listed and "guest" not in listed
+
+
+def test_no_one_can_start_a_game_as_a_robots_guest_by_name(make) -> None:
+    """``guest@ROBOT`` is that robot's anonymous player: a named start as it would make two games
+    learn into one set of values (named on one robot, anonymous on the other)."""
+    svc = make()
+    on(svc, "r1")
+    with pytest.raises(ServeError, match="guest@") as err:
+        svc.game_request(GameRequest(op="start", user_id="guest@r2"), None)
+    assert err.value.code == "invalid"
+    assert on(svc, "r1").game is None
+    on(svc, "r2")
+    assert svc.game_request(GameRequest(op="start"), None).ok
+    assert svc.game_request(GameRequest(op="state"), None).active

@@ -185,8 +185,29 @@ def test_the_fresh_score_chooses_by_the_final_agents_return_on_games_no_curve_ha
         assert [row["fresh_return"] for row in by_fresh[algorithm]["pass1"]][:2] == [45.0, 30.0]
     assert by_fresh["score"] == "fresh" and by_curve["score"] == "curve"
     # every run of the fresh sweep, of both learners, plays the same fresh games
-    assert {spec.test_seeds for spec in specs} == {learning.fresh_seeds()}
+    assert {spec.fresh_seeds for spec in specs} == {learning.fresh_seeds()}
+    assert {spec.test_seeds for spec in specs} == {()}  # no test games, so no other execution mode either
     assert len(learning.fresh_seeds()) == learning.SWEEP_FRESH_GAMES
+
+
+def test_a_run_plays_its_fresh_games_once_with_the_final_agent_and_nothing_else() -> None:
+    settings = learning.LearnerSettings(alpha=0.1, epsilon_decay=0.9, initial_value=1.0)
+    protocol = EvalProtocol(every=5, games=1, seed_base=learning.SWEEP_EVAL_BASE)
+    for algorithm in ("maxq", "flat"):
+        r = learning.run_one(learning.RunSpec(algorithm, settings, 0, 10, protocol, fresh_seeds=(2_500_000, 2_500_001)))
+        assert r.fresh is not None and len(r.fresh.returns) == 2
+        assert r.test is None and r.test_hierarchical_greedy is None and r.refreshed_test is None
+        _, agent = learning_curve(algorithm, settings, 0, 10, protocol)  # the same run, replayed
+        again = evaluate_agent(agent, make_env(), (2_500_000, 2_500_001))
+        assert again.returns == r.fresh.returns
+
+
+def test_choosing_by_a_score_some_configurations_lack_is_refused() -> None:
+    rows = [{"final_return": 40.0, "fresh_return": 30.0, "episodes_to_converge": 300.0},
+            {"final_return": 30.0, "fresh_return": None, "episodes_to_converge": 200.0}]
+    with pytest.raises(ValueError, match="1 of 2 configurations"):
+        learning.choose(rows, "fresh")
+    assert learning.choose(rows) == rows[0]
 
 
 def test_the_fresh_games_are_disjoint_from_every_other_set() -> None:
