@@ -738,6 +738,7 @@ def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("max
 
 def render_sweep(result: dict[str, Any], console: Console) -> None:
     """The sweep's readable tables."""
+    ranked_fresh = result.get("score") == "fresh"
     for algorithm in ("maxq", "flat"):
         part = result.get(algorithm)
         if part is None:
@@ -748,7 +749,6 @@ def render_sweep(result: dict[str, Any], console: Console) -> None:
                       title=f"sweep {name}: {algorithm} (ranked by {result.get('score', 'curve')})")
             for row in rows:
                 mark = " *" if name == "finalists" and row == part["chosen"] else ""
-                ranked_fresh = result.get("score") == "fresh"
                 t.add_row(f"{row['alpha']:g}", f"{row['epsilon_decay']:g}", f"{row['initial_value']:g}",
                           f"{row['epsilon_floor']:g}", _alpha_schedule(row), f"{row['gamma']:g}",
                           f"{row['final_return']:.1f}{'' if ranked_fresh else mark}",

@@ -190,6 +190,10 @@ def _fixed(**changes: Any) -> PipelineConfig:
     return PipelineConfig(baseline="fixed", **changes)
 
 
+BASELINE_MODES = {"fixed": _fixed(), "tracking": PipelineConfig(baseline="tracking")}
+"""The two baselines, as the long-game rows, the scripted sessions and the comparisons read them."""
+
+
 SETTLE_S = DeliberationSettings().outcome_settle_s
 """Deliberation's default ``outcome_settle_s``: the stand-in robot holds a round's reaction this
 long, by deliberation's own rule (:func:`reaction_delay_s`, :class:`HeldReaction`)."""
@@ -259,7 +263,7 @@ LONG_SCENARIOS: tuple[tuple[str, str, dict[str, Any]], ...] = (
 def long_variants(tracking: PipelineConfig | None = None) -> tuple[Variant, ...]:
     """Every long-game row: each scenario read with the fixed and the tracking baseline, by the
     rule and by the fitted model (``long_<scenario>_<fixed|tracking>[_fitted]``)."""
-    modes = {"fixed": PipelineConfig(baseline="fixed"), "tracking": tracking or PipelineConfig(baseline="tracking")}
+    modes = {"fixed": BASELINE_MODES["fixed"], "tracking": tracking or BASELINE_MODES["tracking"]}
     return tuple(Variant(f"long_{name}_{mode}{'_fitted' if model == 'fitted' else ''}", cfg,
                          slow_play=LONG_SLOW_PLAY, arousal_model=model, note=f"long games, {what}; {mode} baseline",
                          **fields)
@@ -601,7 +605,6 @@ LONG_GAMES = 10
 """Long games per profile and scenario (each lasts about 20 minutes of world time)."""
 SESSIONS = 10
 """Scripted sessions per profile and scenario."""
-BASELINE_MODES = {"fixed": PipelineConfig(baseline="fixed"), "tracking": PipelineConfig(baseline="tracking")}
 
 
 # -- scoring -------------------------------------------------------------------------------------
@@ -955,17 +958,27 @@ def _paired_diff_ci(a: list[Game], b: list[Game], kind: str, n: int = 400) -> di
     of ``b`` share a seed: the same person and deal, though the games part once the robots do)."""
     pa, pb = [_per_game(g, kind) for g in a], [_per_game(g, kind) for g in b]
     rng = random.Random(0)
-    out: dict[str, list[float]] = {}
-    for s in STATES:
-        diffs = []
-        for _ in range(n):
-            idx = [rng.randrange(len(pa)) for _ in pa]
+
+    def recall_diff(s: str) -> Callable[[list[int]], float | None]:
+        def diff(idx: list[int]) -> float | None:
             ta, tb = sum(pa[i][1][s] for i in idx), sum(pb[i][1][s] for i in idx)
-            if ta and tb:
-                diffs.append(sum(pb[i][0][s] for i in idx) / tb - sum(pa[i][0][s] for i in idx) / ta)
-        diffs.sort()
-        out[s] = [diffs[int(0.025 * len(diffs))], diffs[int(0.975 * len(diffs)) - 1]] if diffs else []
-    return out
+            return sum(pb[i][0][s] for i in idx) / tb - sum(pa[i][0][s] for i in idx) / ta if ta and tb else None
+        return diff
+
+    return {s: _resampled_ci(len(pa), recall_diff(s), rng, n) for s in STATES}
+
+
+def _resampled_ci(count: int, diff: Callable[[list[int]], float | None], rng: random.Random,
+                  n: int = 400) -> list[float]:
+    """95 % interval of ``diff`` over ``n`` resamplings of ``count`` paired games (a resample
+    ``diff`` cannot score, returning None, is left out)."""
+    diffs = []
+    for _ in range(n):
+        d = diff([rng.randrange(count) for _ in range(count)])
+        if d is not None:
+            diffs.append(d)
+    diffs.sort()
+    return [diffs[int(0.025 * len(diffs))], diffs[int(0.975 * len(diffs)) - 1]] if diffs else []
 
 
 def _compare(rule_games: list[Game], fitted_games: list[Game]) -> dict[str, Any]:
@@ -1080,15 +1093,12 @@ def _mean_of(per: list[tuple[Counter[str], Counter[str]]], pick: Iterable[int]) 
 def _paired_mean_recall_ci(a: list[Game], b: list[Game], n: int = 400) -> list[float]:
     """95 % interval of :func:`_mean_recall` (b) - (a), resampling seeds."""
     pa, pb = [_per_game(g, "grid") for g in a], [_per_game(g, "grid") for g in b]
-    rng = random.Random(0)
-    diffs = []
-    for _ in range(n):
-        idx = [rng.randrange(len(pa)) for _ in pa]
+
+    def diff(idx: list[int]) -> float | None:
         d = _mean_of(pb, idx) - _mean_of(pa, idx)
-        if not math.isnan(d):
-            diffs.append(d)
-    diffs.sort()
-    return [diffs[int(0.025 * len(diffs))], diffs[int(0.975 * len(diffs)) - 1]] if diffs else []
+        return None if math.isnan(d) else d
+
+    return _resampled_ci(len(pa), diff, random.Random(0), n)
 
 
 def _paired_arousal_ci(a: list[Game], b: list[Game], n: int = 400) -> list[float]:
@@ -1098,15 +1108,12 @@ def _paired_arousal_ci(a: list[Game], b: list[Game], n: int = 400) -> list[float
                    for p in g.points), len(g.points)
 
     pa, pb = [agree(g) for g in a], [agree(g) for g in b]
-    rng = random.Random(0)
-    diffs = []
-    for _ in range(n):
-        idx = [rng.randrange(len(pa)) for _ in pa]
+
+    def diff(idx: list[int]) -> float | None:
         ta, tb = sum(pa[i][1] for i in idx), sum(pb[i][1] for i in idx)
-        if ta and tb:
-            diffs.append(sum(pb[i][0] for i in idx) / tb - sum(pa[i][0] for i in idx) / ta)
-    diffs.sort()
-    return [diffs[int(0.025 * len(diffs))], diffs[int(0.975 * len(diffs)) - 1]] if diffs else []
+        return sum(pb[i][0] for i in idx) / tb - sum(pa[i][0] for i in idx) / ta if ta and tb else None
+
+    return _resampled_ci(len(pa), diff, random.Random(0), n)
 
 
 def tracking_evaluation(profiles: list[str], games: int = 25, long_games: int = LONG_GAMES,
@@ -1117,7 +1124,7 @@ def tracking_evaluation(profiles: list[str], games: int = 25, long_games: int = 
     each read by the rule and by deliberation's fitted model. ``decision`` applies
     :func:`_adopt_tracking`."""
     say = progress or (lambda m: None)
-    fixed, track = PipelineConfig(baseline="fixed"), tracking or PipelineConfig(baseline="tracking")
+    fixed, track = BASELINE_MODES["fixed"], tracking or BASELINE_MODES["tracking"]
     out: dict[str, Any] = {"tracking": track.model_dump(mode="json"), "blocks": {}, "long": {}}
     for off in EVAL_OFFSETS:
         out["blocks"][off] = {
@@ -1228,7 +1235,7 @@ def baseline_sweep(profiles: list[str], games: int, long_games: int, sessions: i
     """The fixed baseline, the tracking defaults and :data:`SWEEP_BASELINE`, each on the standard
     games (block 0), the long games and the scripted sessions; standard and long games read by
     the rule and by the fitted model."""
-    configs = {"fixed": PipelineConfig(baseline="fixed"), "tracking": PipelineConfig(baseline="tracking")}
+    configs = dict(BASELINE_MODES)
     for _, change in SWEEP_BASELINE:
         configs[",".join(f"{k.removeprefix('baseline_')}={v:g}" for k, v in change.items())] = \
             PipelineConfig(baseline="tracking", **change)

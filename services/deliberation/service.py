@@ -201,10 +201,10 @@ class DeliberationService(Service):
     def game_request(self, req: GameRequest, env: Envelope | None) -> GameReply:
         """Start, stop or inspect this robot's game."""
         user_id = _storable(req.user_id)
-        if req.op == "start" and user_id is not None and user_id.startswith(f"{GUEST}@"):
-            raise ServeError("invalid", f"user id {user_id!r}: ids beginning {GUEST}@ are the robots' "
-                                        "anonymous players; start without a user_id to play as the guest")
         if req.op == "start" and user_id is not None:
+            if user_id.startswith(f"{GUEST}@"):
+                raise ServeError("invalid", f"user id {user_id!r}: ids beginning {GUEST}@ are the robots' "
+                                            "anonymous players; start without a user_id to play as the guest")
             # One person, one game: two would learn into one set of values at once. Anonymous
             # games are each robot's own guest (guest_of), so they never share values.
             elsewhere = [r for r, b in self.brains.items()

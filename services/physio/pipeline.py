@@ -293,7 +293,7 @@ class HeartRatePipeline:
         self._baseline_bpm: float | None = None
         self._tracking = cfg.baseline == "tracking"
         self._resting_bpm = 0.0
-        self._gate_bpm = cfg.arousal_threshold_bpm if cfg.baseline_gate_bpm is None else cfg.baseline_gate_bpm
+        self._gate_bpm = cfg.tracking_gate_bpm
         self._ready_ns = 0
         self._track_after_ns = round(cfg.baseline_track_after_s * _NS_PER_S)
         period_s = self._period_ns / _NS_PER_S
@@ -559,10 +559,10 @@ class HeartRatePipeline:
         if self._baseline_bpm is None:
             return [Arousal(g_ns, "unknown", None)]
         delta = value - self._baseline_bpm
-        judged = delta + self._lag_term()
-        out = [Arousal(g_ns, "high" if self._debounced(self._is_high(judged)) else "low", delta)]
+        read_high = self._is_high(delta + self._lag_term())
+        out = [Arousal(g_ns, "high" if self._debounced(read_high) else "low", delta)]
         if self._tracking:
-            out.extend(self._track(g_ns, value, delta, self._is_high(judged)))
+            out.extend(self._track(g_ns, value, delta, read_high))
         return out
 
     def _track(self, g_ns: int, value: float, delta: float, read_high: bool) -> list[Output]:

@@ -136,7 +136,7 @@ class PipelineConfig(BaseModel):
                 f"baseline_gate_bpm ({self.baseline_gate_bpm}) must be at most arousal_threshold_bpm "
                 f"({self.arousal_threshold_bpm}): a sample read as high would move the baseline"
             )
-        effective = self.arousal_threshold_bpm if gate is None else gate
+        effective = self.tracking_gate_bpm
         if self.baseline == "tracking" and effective < MIN_TRACKING_GATE_BPM:
             raise ValueError(
                 f"the tracking baseline's gate ({effective:g} bpm: baseline_gate_bpm, or arousal_threshold_bpm "
@@ -144,6 +144,11 @@ class PipelineConfig(BaseModel):
                 "or under the baseline are taken for rest, so it could only fall (use baseline: fixed)"
             )
         return self
+
+    @property
+    def tracking_gate_bpm(self) -> float:
+        """The tracking baseline's gate in force: ``baseline_gate_bpm``, or the arousal threshold."""
+        return self.arousal_threshold_bpm if self.baseline_gate_bpm is None else self.baseline_gate_bpm
 
     @property
     def period_ns(self) -> int:

@@ -147,7 +147,7 @@ def test_a_sustained_response_reads_high_for_most_of_its_length_and_the_baseline
 
 
 def test_a_heart_above_the_gate_never_moves_the_baseline_however_long_it_stays() -> None:
-    gate = TRACKING.arousal_threshold_bpm if TRACKING.baseline_gate_bpm is None else TRACKING.baseline_gate_bpm
+    gate = TRACKING.tracking_gate_bpm
     out = play(TRACKING, [(0.5 * (i + 1), 70.0) for i in range(10)]
                + [(5.0 + 0.5 * (i + 1), 70.0 + gate + 0.5) for i in range(2 * 60 * 30)])
     assert not [o for o in out if isinstance(o, BaselineMoved)]
