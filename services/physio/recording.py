@@ -3,9 +3,12 @@
 **JSON lines** (``record_to`` writes these; ``docs/physio.md`` has examples). One object per
 line, each with a ``type``:
 
-- ``header``: starts a session: ``format`` (``"brian.physio.recording"``), ``version`` (1),
-  ``source``, ``created`` (UTC, ISO 8601) and ``pipeline`` (the pipeline settings in force;
-  settings without ``baseline`` were recorded before it had modes, and are read as ``fixed``);
+- ``header``: starts a session: ``format`` (``"brian.physio.recording"``), ``version``,
+  ``source``, ``created`` (UTC, ISO 8601) and ``pipeline`` (the pipeline settings in force).
+  Version 2 (written since the baseline had modes) always names ``pipeline.baseline``; version 1
+  settings without it were recorded before the modes, and are read as ``fixed``. A header
+  without a version (hand-written) is version 1; a newer version than :data:`VERSION`, or
+  another ``format``, fails at configure;
 - inputs, in the order the pipeline got them: ``reading`` (``t_ns``, ``bpm``, ``contact``),
   ``tick`` (``t_ns``) and ``game_started`` (``t_ns``);
 - outputs: ``sample`` and ``sensor``, the published timeline
@@ -47,12 +50,13 @@ from common.config import ConfigError
 from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
 from services.physio.timeline import Entry, InputKind, entry_from_dict, entry_to_dict
 
-__all__ = ["FORMAT", "Item", "Recorder", "Recording", "RowError", "read_recording", "session_path"]
+__all__ = ["FORMAT", "VERSION", "Item", "Recorder", "Recording", "RowError", "read_recording", "session_path"]
 
 log = logging.getLogger(__name__)
 
 FORMAT = "brian.physio.recording"
-VERSION = 1
+VERSION = 2
+"""The newest header version: what :class:`Recorder` writes; :func:`read_recording` reads 1 to it."""
 _NS = Decimal(1_000_000_000)
 _INT = re.compile(r"[-+]?\d+")
 _TRUE = frozenset({"1", "true", "t", "yes", "y"})
@@ -217,8 +221,9 @@ def _read_jsonl(text: TextIO, rec: Recording, session: int) -> None:
         if isinstance(row, dict) and row.get("type") == "header":
             current += 1
             if current == wanted:
+                version = _header_version(rec.path, number, row)
                 rec.header = row
-                rec.pipeline = _pipeline_from(rec.path, number, row.get("pipeline"))
+                rec.pipeline = _pipeline_from(rec.path, number, row.get("pipeline"), version)
             continue
         if current != wanted:
             continue
@@ -236,10 +241,26 @@ def _read_jsonl(text: TextIO, rec: Recording, session: int) -> None:
                 rec.errors.append(RowError(number, exc.reason, str(exc)))
 
 
-def _pipeline_from(path: Path, line: int, data: Any) -> PipelineConfig | None:
+def _header_version(path: Path, line: int, header: dict[str, Any]) -> int:
+    fmt = header.get("format", FORMAT)
+    if fmt != FORMAT:
+        raise ConfigError(f"{path}:{line}: the header's format is {fmt!r}, not {FORMAT}")
+    version = header.get("version", 1)
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise ConfigError(f"{path}:{line}: the header's version must be a whole number, got {version!r}")
+    if not 1 <= version <= VERSION:
+        raise ConfigError(f"{path}:{line}: recorded in version {version} of {FORMAT}; this code reads versions "
+                          f"1-{VERSION} (a newer Brian wrote it, or the header is damaged)")
+    return version
+
+
+def _pipeline_from(path: Path, line: int, data: Any, version: int) -> PipelineConfig | None:
     if data is None:
         return None
     if isinstance(data, dict) and "baseline" not in data:
+        if version >= 2:
+            raise ConfigError(f"{path}:{line}: a version-{version} header's pipeline settings must name their "
+                              "baseline mode (pipeline.baseline: tracking or fixed)")
         # Recorded before the baseline had modes: it was fixed, whatever the default is now.
         data = {**data, "baseline": "fixed"}
     try:

@@ -12,6 +12,7 @@ import pytest
 from common.config import ConfigError
 from services.physio.config import PhysioSettings, ReplaySettings
 from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
+from services.physio.recording import VERSION as RECORDING_VERSION
 from services.physio.recording import Item, Recorder, Recording, read_recording
 from services.physio.sources.replay import ReplaySource, plan_items, play, replay_offline
 from services.physio.timeline import PhysioCore, SampleEntry, SensorEntry
@@ -224,6 +225,64 @@ def test_a_file_that_is_not_a_usable_recording_fails_at_configure(tmp_path: Path
         path.write_text(content)
     with pytest.raises(ConfigError, match=match):
         read_recording(path)
+
+
+_READING = '{"type": "reading", "t_ns": 1000000000, "bpm": 70, "contact": true}\n'
+
+
+def _header(**fields: object) -> str:
+    return json.dumps({"type": "header", "format": "brian.physio.recording", "source": "ble", **fields}) + "\n"
+
+
+def test_a_new_recording_says_it_is_version_2_and_records_its_baseline_mode(tmp_path: Path) -> None:
+    path = tmp_path / "new.jsonl"
+    rec = Recorder(path, "ble", PipelineConfig(baseline="fixed"))
+    rec.open()
+    rec.input("reading", S, 70.0, True)
+    rec.close()
+    back = read_recording(path)
+    assert back.header["version"] == RECORDING_VERSION == 2
+    assert back.header["pipeline"]["baseline"] == "fixed" and back.pipeline == PipelineConfig(baseline="fixed")
+
+
+@pytest.mark.parametrize(("header", "baseline"), [
+    ({"version": 1, "pipeline": {"arousal_threshold_bpm": 5.0}}, "fixed"),  # before the baseline had modes
+    ({"version": 1, "pipeline": {"baseline": "tracking"}}, "tracking"),  # version 1 written with modes
+    ({"pipeline": {"baseline_samples": 10}}, "fixed"),  # a hand-written header without a version is 1
+    ({"version": 2, "pipeline": {"baseline": "fixed"}}, "fixed"),
+])
+def test_every_version_this_code_wrote_reads_with_the_baseline_it_was_recorded_with(
+        tmp_path: Path, header: dict[str, object], baseline: str) -> None:
+    path = tmp_path / "r.jsonl"
+    path.write_text(_header(**header) + _READING, encoding="utf-8")
+    rec = read_recording(path)
+    assert rec.pipeline is not None and rec.pipeline.baseline == baseline and len(rec.items) == 1
+
+
+@pytest.mark.parametrize(("header", "match"), [
+    ({"version": 3}, r"r.jsonl:1: recorded in version 3 of brian.physio.recording; this code reads versions 1-2"),
+    ({"version": "2"}, r"r.jsonl:1: the header's version must be a whole number, got '2'"),
+    ({"version": 0}, r"r.jsonl:1: recorded in version 0 of brian.physio.recording"),
+    ({"version": 2, "format": "polar.export"}, r"r.jsonl:1: the header's format is 'polar.export', "
+                                                r"not brian.physio.recording"),
+    ({"version": 2, "pipeline": {"arousal_threshold_bpm": 5.0}}, r"r.jsonl:1: a version-2 header's pipeline "
+                                                                  r"settings must name their baseline mode"),
+])
+def test_a_header_this_code_cannot_read_fails_at_configure_naming_what_is_wrong(
+        tmp_path: Path, header: dict[str, object], match: str) -> None:
+    path = tmp_path / "r.jsonl"
+    path.write_text(_header(**header) + _READING, encoding="utf-8")
+    with pytest.raises(ConfigError, match=match):
+        read_recording(path)
+
+
+def test_a_bad_header_of_another_session_does_not_stop_this_one_from_playing(tmp_path: Path) -> None:
+    path = tmp_path / "r.jsonl"
+    path.write_text(_header(version=2, pipeline={"baseline": "fixed"}) + _READING + _header(version=9) + _READING,
+                    encoding="utf-8")
+    assert read_recording(path, session=1).pipeline == PipelineConfig(baseline="fixed")
+    with pytest.raises(ConfigError, match="version 9"):
+        read_recording(path, session=2)
 
 
 def test_the_replay_source_needs_a_path(host) -> None:
