@@ -1,10 +1,10 @@
 """Learning benchmark: MAXQ-Q against flat Q-learning on the memory game (the paper's Figure 5).
 
 Run ``python -m benchmarks.learning`` (``--quick`` for a smoke run, ``--jobs N`` worker
-processes, 2 by default; ``--sweep`` for the hyper-parameter sweep the presets come from,
-``--sweep-schedules`` for the schedule options swept on top of it, ``--sweep-discount`` for the
-discount swept on top of those; ``--throughput`` for training steps/s alone, to be run when the
-machine is quiet).
+processes, 2 by default; ``--sweep`` for the hyper-parameter sweep, ``--sweep-schedules`` for the
+schedule options swept on top of it, ``--sweep-discount`` for the discount swept on top of those,
+``--decide`` for the decision among their finalists that the presets come from; ``--throughput``
+for training steps/s alone, to be run when the machine is quiet).
 
 What it measures, over several learner seeds (``docs/task-graph.md`` "Convergence" defines
 the terms):
@@ -40,13 +40,21 @@ runs every configuration on tuning seed 100; pass 2 runs each learner's best
 ``SWEEP_FINALISTS`` on seed 101; the choice, per learner, is the best mean final return over
 both seeds, preferring among those within ``SWEEP_TOLERANCE`` of it the one that converges in
 the fewest episodes. Tuning uses its own evaluation games (seeds from ``SWEEP_EVAL_BASE``).
-With ``--score fresh`` (any of the three sweeps) "final return" in those rules is replaced by
-each run's final agent's mean return on ``SWEEP_FRESH_GAMES`` fresh games (``fresh_seeds``),
-the same for every run of both learners; the curves are still drawn on the tuning games, and
-"converges" is still theirs. Every sweep behind the presets used the default, ``curve``. The
-schedules and discount sweeps' bases (``SCHEDULE_BASES``, ``DISCOUNT_BASES``) are what the
-curve-scored sweeps before them chose: a fresh-scored chain must re-derive them from its own
-earlier stages.
+With ``--score fresh`` (the default for the command line since session 9; any of the three
+sweeps) "final return" in those rules is replaced by each run's final agent's mean return on
+``SWEEP_FRESH_GAMES`` fresh games (``fresh_seeds``), the same for every run of both learners; the
+curves are still drawn on the tuning games, and "converges" is still theirs. With ``--score
+curve`` it is the curve's last 20 % on the tuning games, which every sweep before session 9 used.
+The schedules and discount sweeps' bases (``SCHEDULE_BASES``, ``DISCOUNT_BASES``) are what the
+fresh-scored sweeps before them chose (session 9's chain): another chain must re-derive them
+from its own earlier stages.
+
+The decision (``--decide``, also with ``--learner``) plays each learner's ``DECISION_CANDIDATES``
+(the discount sweep's finalists and the learner's preset before that chain) on
+``DECISION_SEEDS`` (ten learner seeds), every final agent on the fresh games, and chooses by the
+same rule (:func:`choose_admissible`), with one condition for MAXQ, whose preset is the robot's
+stage 1: stage 2 must personalise from it (:func:`personalises`, at most
+``PERSONALISATION_MAX_GAMES``). The presets are its choices.
 
 The schedules sweep (``--sweep-schedules``, also with ``--learner``) tunes the learners'
 schedule options with the same two passes, seeds, games, budgets and choice: each learner's
@@ -109,7 +117,7 @@ from services.deliberation.training import (
 )
 
 BENCHMARK = "learning"
-SWEEP_ALPHAS = (0.0125, 0.025, 0.05, 0.1, 0.2, 0.4)
+SWEEP_ALPHAS = (0.0125, 0.025, 0.05, 0.1, 0.2, 0.4, 0.8)
 SWEEP_DECAYS = (0.98, 0.99, 0.995, 0.998, 0.999, 0.9995, 0.99975)
 SWEEP_INITS = (0.0, 1.0)
 SWEEP_SEEDS = (100, 101)
@@ -132,11 +140,11 @@ SWEEP_FRESH_BASE = 2_500_000
 
 # The schedules sweep (``--sweep-schedules``): each learner's best configurations of the grid
 # above crossed with the schedule options. Its bases are each learner's pass-1 top
-# ``SWEEP_FINALISTS`` of the full sweep on graph ``memory-game-3`` (docs/task-graph.md, "The
-# sweep"), as (alpha, epsilon decay, initial value); re-deriving them re-runs that sweep.
+# ``SWEEP_FINALISTS`` of the full sweep scored ``fresh`` (session 9, docs/task-graph.md, "The
+# fresh-scored chain"), as (alpha, epsilon decay, initial value); re-deriving them re-runs that sweep.
 SCHEDULE_BASES: dict[str, tuple[tuple[float, float, float], ...]] = {
-    "maxq": ((0.05, 0.995, 0.0), (0.1, 0.995, 1.0), (0.1, 0.98, 1.0)),
-    "flat": ((0.025, 0.998, 0.0), (0.025, 0.99975, 0.0), (0.0125, 0.999, 1.0)),
+    "maxq": ((0.8, 0.98, 1.0), (0.4, 0.99, 1.0), (0.2, 0.995, 1.0)),
+    "flat": ((0.0125, 0.99975, 1.0), (0.05, 0.99975, 0.0), (0.05, 0.99975, 1.0)),
 }
 SCHEDULE_EPSILON_FLOORS = (0.0, 0.02, 0.05)
 """Exploration floors (``LearnerSettings.epsilon_floor``)."""
@@ -145,31 +153,53 @@ SCHEDULE_ALPHA_FLOORS: tuple[float | None, ...] = (None, 0.25, 0.0)
 it, with the excess over the floor falling to ``MAX_FINAL_EPSILON`` of its start by the end of
 the learner's budget (:func:`alpha_decay_for`): the same rule for both learners."""
 
-# The discount sweep (``--sweep-discount``): each learner's choice of the schedules sweep (its
-# preset then) and its other finalists there (docs/task-graph.md, "The schedules sweep"; all
-# undiscounted) crossed with the discount per second. Interactions last 3-25 s (about 7 s
-# typically), so 0.98 per second is about 0.87 per interaction.
+# The discount sweep (``--sweep-discount``): each learner's choice of the schedules sweep and its
+# other finalists there (session 9's fresh-scored chain, docs/task-graph.md; all undiscounted)
+# crossed with the discount per second. Interactions last 3-25 s (about 7 s typically), so 0.98
+# per second is about 0.87 per interaction.
 DISCOUNT_BASES: dict[str, tuple[LearnerSettings, ...]] = {
     "maxq": (
-        LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.02, alpha_decay=0.9985,
-                        alpha_floor=0.025),
-        LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0),
-        LearnerSettings(alpha=0.1, epsilon_decay=0.98, initial_value=1.0),
-        LearnerSettings(alpha=0.05, epsilon_decay=0.995, initial_value=0.0),
-        LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.05, alpha_decay=0.9985,
-                        alpha_floor=0.0),
+        LearnerSettings(alpha=0.4, epsilon_decay=0.99, initial_value=1.0, alpha_decay=0.9985, alpha_floor=0.1),
+        LearnerSettings(alpha=0.4, epsilon_decay=0.99, initial_value=1.0),
+        LearnerSettings(alpha=0.8, epsilon_decay=0.98, initial_value=1.0, epsilon_floor=0.02, alpha_decay=0.9985),
+        LearnerSettings(alpha=0.2, epsilon_decay=0.995, initial_value=1.0),
+        LearnerSettings(alpha=0.8, epsilon_decay=0.98, initial_value=1.0),
     ),
     "flat": (
-        LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02),
-        LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.05),
-        LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0),
-        LearnerSettings(alpha=0.0125, epsilon_decay=0.999, initial_value=1.0, alpha_decay=0.99985, alpha_floor=0.0),
-        LearnerSettings(alpha=0.0125, epsilon_decay=0.999, initial_value=1.0),
-        LearnerSettings(alpha=0.025, epsilon_decay=0.998, initial_value=0.0),
+        LearnerSettings(alpha=0.05, epsilon_decay=0.99975, initial_value=0.0),
+        LearnerSettings(alpha=0.0125, epsilon_decay=0.99975, initial_value=1.0, epsilon_floor=0.02),
+        LearnerSettings(alpha=0.0125, epsilon_decay=0.99975, initial_value=1.0, epsilon_floor=0.05,
+                        alpha_decay=0.99985, alpha_floor=0.003125),
+        LearnerSettings(alpha=0.0125, epsilon_decay=0.99975, initial_value=1.0),
+        LearnerSettings(alpha=0.05, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02, alpha_decay=0.99985,
+                        alpha_floor=0.0125),
+        LearnerSettings(alpha=0.05, epsilon_decay=0.99975, initial_value=1.0),
     ),
 }
-DISCOUNT_GAMMAS = (1.0, 0.995, 0.99, 0.98, 0.95, 0.9, 0.8)
+DISCOUNT_GAMMAS = (1.0, 0.995, 0.99, 0.98, 0.95, 0.9, 0.8, 0.7, 0.6)
 """Discounts per second of interaction (``LearnerSettings.gamma``); 1 is the undiscounted game."""
+
+# The decision (``--decide``): each learner's candidates on more learner seeds, every final agent
+# on the fresh games. The candidates are the discount sweep's finalists (session 9, scored
+# ``fresh``) and, last, the learner's preset before that chain (the incumbent: it must be beaten
+# on the same seeds and games, not only on the two the sweeps had).
+DECISION_SEEDS = tuple(range(100, 110))
+"""Learner seeds of the decision: the two tuning seeds and eight more (two seeds could not tell
+configurations within about 7 apart: one configuration's two seeds differed by up to 9)."""
+DECISION_CANDIDATES: dict[str, tuple[LearnerSettings, ...]] = {
+    # MAXQ's discount finalists were its five bases, undiscounted; flat Q's, its six and one at 0.98
+    "maxq": (*DISCOUNT_BASES["maxq"],
+             LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.05,
+                             alpha_decay=0.9985, alpha_floor=0.0, gamma=0.9)),
+    "flat": (*DISCOUNT_BASES["flat"], replace(DISCOUNT_BASES["flat"][2], gamma=0.98),
+             LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02, gamma=0.99)),
+}
+PERSONALISATION_SEEDS = tuple(range(1, 11))
+"""Simulated people per profile of the decision's stage-2 check (the deliberation benchmark's first block)."""
+PERSONALISATION_MAX_GAMES = 5.0
+"""A MAXQ preset is the robot's stage 1, and stage 2 starts from it: the decision admits a MAXQ
+configuration only if, trained as the robot's (seed 0), every kind of person is personalised in
+at most this many games (``personalisation_games``, issue 4's "within a handful of games")."""
 
 
 @dataclass(frozen=True)
@@ -681,10 +711,26 @@ def choose(rows: Sequence[dict[str, Any]], score: str = "curve") -> dict[str, An
     if missing:
         raise ValueError(f"cannot choose by the {score} score: {len(missing)} of {len(rows)} configurations "
                          "have none (a fresh score needs every run to have played the fresh games)")
-    best = max(row[key] for row in rows)
-    near = [row for row in rows if row[key] >= best - SWEEP_TOLERANCE]
-    return min(near, key=lambda row: (row["episodes_to_converge"] is None, row["episodes_to_converge"] or 0,
-                                      -row[key]))
+    return choose_admissible(rows, score, lambda _row: True)
+
+
+def choose_admissible(rows: Sequence[dict[str, Any]], score: str,
+                      admissible: Callable[[dict[str, Any]], bool]) -> dict[str, Any]:
+    """:func:`choose`'s rule among the rows ``admissible`` accepts: the best admissible ``score``;
+    among the admissible rows within ``SWEEP_TOLERANCE`` of it, the fastest to converge.
+    ``admissible`` is asked lazily, best score first and then fastest first, as it may be costly.
+
+    Raises:
+        ValueError: If no row is admissible.
+    """
+    key = _score_key(score)
+    by_score = sorted(rows, key=lambda row: -row[key])
+    best = next((row for row in by_score if admissible(row)), None)
+    if best is None:
+        raise ValueError(f"none of {len(rows)} configurations is admissible")
+    near = sorted((row for row in by_score if row[key] >= best[key] - SWEEP_TOLERANCE),
+                  key=lambda row: (row["episodes_to_converge"] is None, row["episodes_to_converge"] or 0, -row[key]))
+    return next(row for row in near if admissible(row))
 
 
 def schedule_bases(algorithm: Algorithm) -> list[LearnerSettings]:
@@ -736,6 +782,79 @@ def sweep(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("max
     return out
 
 
+def decide(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("maxq", "flat"),
+           candidates: dict[str, Sequence[LearnerSettings]] | None = None,
+           admissible: Callable[[Algorithm, LearnerSettings], dict[str, Any]] | None = None) -> dict[str, Any]:
+    """The decision: every candidate (``DECISION_CANDIDATES`` by default) on ``DECISION_SEEDS``,
+    each final agent on :func:`fresh_seeds`, chosen by :func:`choose_admissible` on the fresh
+    score.
+
+    Args:
+        admissible: Checks a candidate of a learner and returns a record with ``ok`` (the
+            decision's MAXQ check is :func:`personalises`); None admits every candidate. Asked
+            only for the candidates the rule reaches; every record is kept in the result.
+    """
+    candidates = DECISION_CANDIDATES if candidates is None else candidates
+    fresh = fresh_seeds()
+    sweep_plan = plan.for_sweep()
+    specs = [RunSpec(a, s, seed, plan.episodes(a), sweep_plan.protocol(a), fresh_seeds=fresh)
+             for a in learners for s in candidates[a] for seed in DECISION_SEEDS]
+    log(f"decision: {len(specs)} runs ({', '.join(f'{len(candidates[a])} {a}' for a in learners)} candidates "
+        f"x {len(DECISION_SEEDS)} seeds)")
+    results = run_all(specs, pool, log)
+    out: dict[str, Any] = {"score": "fresh", "seeds": DECISION_SEEDS}
+    for algorithm in learners:
+        rows = summarise_configs(results, algorithm, "fresh")
+        for row in rows:
+            mine = [r for r in results if r.spec.algorithm == algorithm and r.spec.settings == settings_of(row)]
+            row["per_seed_fresh"] = [round(r.fresh.mean_return, 2) for r in mine if r.fresh is not None]
+        checks: dict[LearnerSettings, dict[str, Any]] = {}
+
+        def ok(row: dict[str, Any], algorithm: Algorithm = algorithm, checks=checks) -> bool:
+            if admissible is None:
+                return True
+            s = settings_of(row)
+            if s not in checks:
+                checks[s] = admissible(algorithm, s)
+                log(f"decision: {algorithm} {s.label()} admissible: {checks[s]['ok']}")
+            return bool(checks[s]["ok"])
+
+        out[algorithm] = {"pass1": rows, "finalists": rows, "chosen": choose_admissible(rows, "fresh", ok),
+                          "checks": [{**asdict(s), **c} for s, c in checks.items()]}
+    return out
+
+
+def deployed_policy_settings(settings: LearnerSettings) -> Any:
+    """The deliberation service's policy settings if ``settings`` were ``MAXQ_STAGE1``: every
+    default taken from the preset follows it, the stage-1 hyper-parameters and stage 2's learning
+    rate (by default stage 1's alpha), so that a check of stage 2 sees what the robot would run."""
+    from services.deliberation.learned import LearnedPolicySettings
+
+    return LearnedPolicySettings(**{f"stage1_{k}": v for k, v in asdict(settings).items()}, alpha=settings.alpha)
+
+
+def personalises(algorithm: Algorithm, settings: LearnerSettings) -> dict[str, Any]:
+    """Stage 2 from a stage-1 MAXQ policy trained with ``settings`` as the robot's is (seed 0,
+    its budget): ``personalisation_games`` over ``PERSONALISATION_SEEDS`` people of each kind,
+    ``ok`` when it is at most ``PERSONALISATION_MAX_GAMES``. Flat Q is not deployed: always ok."""
+    if algorithm != "maxq":
+        return {"ok": True}
+    import tempfile
+    from pathlib import Path
+
+    from services.deliberation.learned import ensure_stage1
+    from services.deliberation.personalisation import personalisation_figures
+
+    policy = deployed_policy_settings(settings)
+    with tempfile.TemporaryDirectory(prefix="brian-decide-") as d:
+        _, stage1 = ensure_stage1(policy, Path(d), seed=0)
+        f = personalisation_figures(policy.model_copy(update={"stage1_file": stage1}), Path(d),
+                                    PERSONALISATION_SEEDS, games=15)
+    games = f["personalisation_games"]
+    return {"ok": games is not None and games <= PERSONALISATION_MAX_GAMES, "personalisation_games": games,
+            "settled": f["settled"], "median_games": f["median_games"]}
+
+
 def render_sweep(result: dict[str, Any], console: Console) -> None:
     """The sweep's readable tables."""
     ranked_fresh = result.get("score") == "fresh"
@@ -744,6 +863,8 @@ def render_sweep(result: dict[str, Any], console: Console) -> None:
         if part is None:
             continue
         for name, rows in (("pass 1", part["pass1"]), ("finalists", part["finalists"])):
+            if name == "pass 1" and rows is part["finalists"]:
+                continue  # the decision has one pass
             t = Table("alpha", "decay", "init", "eps floor", "alpha schedule", "gamma/s", "final return",
                       "fresh games", "episodes to converge", "per seed", "entries",
                       title=f"sweep {name}: {algorithm} (ranked by {result.get('score', 'curve')})")
@@ -792,14 +913,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                          "best configurations of the --sweep grid")
     ap.add_argument("--sweep-discount", action="store_true",
                     help="Sweep the discount per second over each learner's schedules-sweep finalists")
+    ap.add_argument("--decide", action="store_true",
+                    help=f"The decision: each learner's DECISION_CANDIDATES on {len(DECISION_SEEDS)} learner seeds and "
+                         f"{SWEEP_FRESH_GAMES} fresh games; MAXQ's must also personalise (stage 2)")
     ap.add_argument("--throughput", action="store_true", help="Only measure training steps/s (run it when quiet)")
     ap.add_argument("--jobs", type=int, help="Worker processes (default: 2, or 1 on a 1-CPU machine)")
     ap.add_argument("--seeds", type=int, help="Number of reported seeds (from 0)")
     ap.add_argument("--learner", choices=("maxq", "flat", "both"), default="both",
                     help="With a sweep: sweep this learner only (default: both)")
-    ap.add_argument("--score", choices=SWEEP_SCORES, default="curve",
-                    help="With a sweep: rank configurations by the curve's last 20%% on the tuning games "
-                         f"(curve, the default) or by the final agent on {SWEEP_FRESH_GAMES} fresh games (fresh)")
+    ap.add_argument("--score", choices=SWEEP_SCORES, default="fresh",
+                    help=f"With a sweep: rank configurations by the final agent on {SWEEP_FRESH_GAMES} fresh games "
+                         "(fresh, the default, which the presets' chain used) or by the curve's last 20%% on the "
+                         "tuning games (curve, every sweep before session 9)")
     return ap.parse_args(argv)
 
 
@@ -822,13 +947,19 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     pool = multiprocessing.get_context("fork").Pool(plan.jobs) if plan.jobs > 1 else None
     on_fire = pool.terminate if pool is not None else (lambda: None)
-    sweeping = args.sweep or args.sweep_schedules or args.sweep_discount
+    sweeping = args.sweep or args.sweep_schedules or args.sweep_discount or args.decide
     watchdog = start_watchdog(plan.budget_s * (6 if sweeping else 1), on_fire, BENCHMARK)
     try:
         if sweeping:
             learners: tuple[Algorithm, ...] = ("maxq", "flat") if args.learner == "both" else (args.learner,)
             grid: dict[str, Any]
-            if args.sweep_discount:
+            if args.decide:
+                result = decide(plan, pool, log, learners, admissible=personalises)
+                grid = {"candidates": {a: [asdict(s) for s in DECISION_CANDIDATES[a]] for a in learners},
+                        "personalisation_seeds": PERSONALISATION_SEEDS,
+                        "personalisation_max_games": PERSONALISATION_MAX_GAMES}
+                kind = "-decision"
+            elif args.sweep_discount:
                 result = sweep(plan, pool, log, learners, discount_grid, discount_bases, args.score)
                 grid = {"bases": {a: [asdict(s) for s in discount_bases(a)] for a in learners},
                         "gamma_per_s": DISCOUNT_GAMMAS}
@@ -846,8 +977,9 @@ def main(argv: list[str] | None = None) -> int:
             render_sweep(result, Console())
             out = {"benchmark": f"{BENCHMARK}-sweep{kind}",
                    "grid": grid,
-                   "tuning_seeds": SWEEP_SEEDS, "tuning_eval_seed_base": SWEEP_EVAL_BASE,
-                   "fresh_games": SWEEP_FRESH_GAMES if args.score == "fresh" else 0,
+                   "tuning_seeds": DECISION_SEEDS if args.decide else SWEEP_SEEDS,
+                   "tuning_eval_seed_base": SWEEP_EVAL_BASE,
+                   "fresh_games": SWEEP_FRESH_GAMES if args.score == "fresh" or args.decide else 0,
                    "fresh_seed_base": SWEEP_FRESH_BASE,
                    "tolerance": SWEEP_TOLERANCE, **result, "plan": asdict(plan.for_sweep()), "machine": info,
                    "total_s": round(time.perf_counter() - t0, 1)}

@@ -175,9 +175,13 @@ class LearnerSettings:
         return text
 
 
-# Chosen by the sweeps of ``python -m benchmarks.learning --sweep`` (alpha, decay, initial value),
-# ``--sweep-schedules`` (exploration floor, annealed alpha) and ``--sweep-discount`` (the discount
-# per second), the same grids and rule for both learners (docs/task-graph.md, "The sweep", "The
+# Chosen by ``python -m benchmarks.learning --decide`` (session 9) among the finalists of the sweeps
+# ``--sweep`` (alpha, decay, initial value), ``--sweep-schedules`` (exploration floor, annealed
+# alpha) and ``--sweep-discount`` (the discount per second), all scored on fresh games, and each
+# learner's preset before them: the same grids, candidates' construction and rule for both
+# learners, and for MAXQ, whose preset is the robot's stage 1, the condition that stage 2
+# personalises from it (docs/task-graph.md, "The fresh-scored chain and the decision"). MAXQ's is
+# the incumbent, first chosen by the curve-scored sweeps (docs/task-graph.md, "The sweep", "The
 # schedules sweep", "The discount sweep").
 MAXQ_STAGE1 = LearnerSettings(alpha=0.1, epsilon_decay=0.995, initial_value=1.0, epsilon_floor=0.05,
                               alpha_decay=0.9985, alpha_floor=0.0, gamma=0.9)
@@ -200,8 +204,9 @@ REFRESH_SEED_BASE = 6_000_000
 training seeds, the evaluation and sweep games (``1_000_000 + k``, ``2_000_000 + k``) and the
 learning benchmark's test and further games (``3_000_000 + k`` to ``5_000_000 + k``; it was
 ``3_000_000``, which overlapped the test games while the refresh ran)."""
-FLAT_STAGE1 = LearnerSettings(alpha=0.025, epsilon_decay=0.99975, initial_value=0.0, epsilon_floor=0.02, gamma=0.99)
-"""Flat Q-learning's stage-1 hyper-parameters."""
+FLAT_STAGE1 = LearnerSettings(alpha=0.05, epsilon_decay=0.99975, initial_value=0.0)
+"""Flat Q-learning's stage-1 hyper-parameters (until session 9 alpha 0.025, an exploration floor of
+0.02 and 0.99 per second: the decision's incumbent)."""
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,6 @@ import pytest
 from benchmarks import learning
 from services.deliberation.maxq import FlatQAgent, MaxQAgent
 from services.deliberation.training import (
-    FLAT_STAGE1,
-    MAXQ_STAGE1,
     Curve,
     LearnerSettings,
     evaluate_agent,
@@ -66,10 +64,9 @@ def test_the_discount_sweep_builds_the_same_grid_for_both_learners() -> None:
     grid, skipped = learning.discount_grid(learning.Plan())
     assert not skipped
     assert learning.DISCOUNT_GAMMAS[0] == 1.0 and all(0.0 < g <= 1.0 for g in learning.DISCOUNT_GAMMAS)
-    for algorithm, preset in (("maxq", MAXQ_STAGE1), ("flat", FLAT_STAGE1)):
+    for algorithm in ("maxq", "flat"):
         configs = [s for a, s in grid if a == algorithm]
         bases = learning.discount_bases(algorithm)  # type: ignore[arg-type]
-        assert replace(preset, gamma=1.0) in bases  # the preset is an incumbent
         assert all(b.gamma == 1.0 for b in bases) and len(set(bases)) == len(bases)
         assert len(configs) == len(set(configs)) == len(bases) * len(learning.DISCOUNT_GAMMAS)
         assert {s.gamma for s in configs} == set(learning.DISCOUNT_GAMMAS)

@@ -123,9 +123,10 @@ def test_the_schedules_sweep_builds_the_same_grid_for_both_learners() -> None:
             assert learning.settings_of({**asdict(s), "final_return": 0.0}) == s
 
 
-def test_the_old_grid_is_unchanged() -> None:
+def test_the_grid_is_the_old_one_with_alpha_0_8_added() -> None:
     grid, skipped = learning.sweep_grid(learning.Plan())
-    assert len(grid) == 132 and len(skipped) == 36
+    assert len(grid) == 154 and len(skipped) == 42  # 132 and 36 before session 9 (22 and 6 per alpha)
+    assert {s.alpha for _, s in grid} == {0.0125, 0.025, 0.05, 0.1, 0.2, 0.4, 0.8}
     assert all(s.epsilon_floor == 0.0 and s.alpha_decay == 1.0 for _, s in grid)
 
 

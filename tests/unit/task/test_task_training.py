@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -231,6 +232,84 @@ def test_the_curve_score_needs_no_fresh_games(monkeypatch: pytest.MonkeyPatch) -
     assert all(row["fresh_return"] is None for row in result["maxq"]["pass1"])
     with pytest.raises(ValueError, match="score"):
         learning.choose(result["maxq"]["pass1"], "median")
+
+
+def test_the_decision_takes_the_fastest_admissible_candidate_near_the_best_admissible_one(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every candidate on every decision seed, scored on the fresh games; the rule's own choice (the
+    fastest within the tolerance) is passed over when the check refuses it, the check is asked only
+    as far as the rule needs, and a learner without a check gets the plain rule."""
+    from tests.harness.fake_sweep import fake_runs
+
+    LS = learning.LearnerSettings
+    best, fast, incumbent, poor = (LS(alpha=0.8, epsilon_decay=0.98), LS(alpha=0.4, epsilon_decay=0.99),
+                                   LS(alpha=0.1, epsilon_decay=0.995, gamma=0.9), LS(alpha=0.2, epsilon_decay=0.995))
+    fresh = {best: 44.0, fast: 41.0, incumbent: 43.5, poor: 30.0}
+    converge = {best: 1500, fast: 750, incumbent: 1100, poor: 100}
+    specs: list[learning.RunSpec] = []
+    fake_runs(monkeypatch, lambda s, seed: 0.0, lambda s, seed: fresh[s] + (seed - 104.5) / 10, specs,
+              converge=converge.__getitem__)
+    asked: list[tuple[str, learning.LearnerSettings]] = []
+
+    def admissible(algorithm, s):
+        asked.append((algorithm, s))
+        return {"ok": algorithm != "maxq" or s != fast, "why": "test"}
+
+    cands = {"maxq": (best, fast, incumbent, poor), "flat": (best, fast, incumbent, poor)}
+    out = learning.decide(learning.Plan(), None, lambda _: None, ("maxq", "flat"), cands, admissible)
+    assert learning.settings_of(out["maxq"]["chosen"]) == incumbent  # fast refused; best is slower
+    assert learning.settings_of(out["flat"]["chosen"]) == fast  # the plain rule: within 5 of 44, fastest
+    assert asked == [("maxq", best), ("maxq", fast), ("maxq", incumbent), ("flat", best), ("flat", fast)]
+    assert [c["ok"] for c in out["maxq"]["checks"]] == [True, False, True]
+    assert len(specs) == 8 * len(learning.DECISION_SEEDS)
+    assert {sp.seed for sp in specs} == set(learning.DECISION_SEEDS) and len(learning.DECISION_SEEDS) >= 10
+    assert {sp.fresh_seeds for sp in specs} == {learning.fresh_seeds()}
+    row = next(r for r in out["maxq"]["finalists"] if learning.settings_of(r) == best)
+    assert row["fresh_return"] == pytest.approx(44.0) and len(row["per_seed_fresh"]) == len(learning.DECISION_SEEDS)
+    assert row["episodes_to_converge"] == 1500
+    with pytest.raises(ValueError, match="none of 4 configurations is admissible"):
+        learning.choose_admissible(out["maxq"]["finalists"], "fresh", lambda r: False)
+    assert learning.choose_admissible(out["flat"]["finalists"], "fresh", lambda r: True) == \
+        learning.choose(out["flat"]["finalists"], "fresh")
+
+
+def test_each_preset_is_a_decision_candidate_and_the_others_are_discount_sweep_configurations() -> None:
+    from services.deliberation.training import FLAT_STAGE1, MAXQ_STAGE1
+
+    grid, _ = learning.discount_grid(learning.Plan())
+    for algorithm, preset in (("maxq", MAXQ_STAGE1), ("flat", FLAT_STAGE1)):
+        cands = learning.DECISION_CANDIDATES[algorithm]
+        assert preset in cands and len(set(cands)) == len(cands)
+        # all but the last (the incumbent, the preset before the fresh-scored chain) are from the discount sweep
+        assert all((algorithm, s) in grid for s in cands[:-1])
+        assert (algorithm, cands[-1]) not in grid
+
+
+def test_flat_q_is_always_admissible_and_a_maxq_check_is_the_personalisation_bar() -> None:
+    assert learning.personalises("flat", learning.LearnerSettings()) == {"ok": True}
+    assert learning.PERSONALISATION_MAX_GAMES <= 5 and len(learning.PERSONALISATION_SEEDS) == 10
+
+
+def test_a_maxq_candidate_is_checked_with_every_default_the_preset_gives_the_robot() -> None:
+    """Stage 2's learning rate defaults to stage 1's alpha: a candidate is checked with its own, as
+    it would run if it were the preset (a check at the preset's alpha passed a candidate that,
+    deployed, did not personalise)."""
+    import inspect
+
+    from services.deliberation import learned
+    from services.deliberation.learned import LearnedPolicySettings
+    from services.deliberation.training import MAXQ_STAGE1
+
+    assert learning.deployed_policy_settings(MAXQ_STAGE1) == LearnedPolicySettings()
+    candidate = learning.LearnerSettings(alpha=0.4, epsilon_decay=0.99, initial_value=1.0, alpha_decay=0.9985,
+                                         alpha_floor=0.1)
+    policy = learning.deployed_policy_settings(candidate)
+    assert policy.stage1_learner() == candidate and policy.alpha == 0.4
+    # every default the preset gives: the stage-1 fields and stage 2's alpha, nothing else
+    source = inspect.getsource(learned.LearnedPolicySettings)
+    following = {line.split(":")[0].strip() for line in source.splitlines() if "default=MAXQ_STAGE1." in line
+                 or "= MAXQ_STAGE1." in line}
+    assert following == {f"stage1_{k}" for k in asdict(candidate)} | {"alpha"}
 
 
 def _played(returns: list[float]) -> EvalResult:
