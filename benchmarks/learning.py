@@ -11,8 +11,8 @@ the terms):
 
 1. A learning curve per learner and seed (:func:`services.deliberation.training.learning_curve`):
    greedy return on fixed evaluation games against training episodes, with each learner's
-   preset hyper-parameters (``MAXQ_STAGE1``, ``FLAT_STAGE1``, chosen by ``--sweep`` on other
-   seeds and other evaluation games).
+   preset hyper-parameters (``MAXQ_STAGE1``, ``FLAT_STAGE1``, chosen by the sweeps and
+   ``--decide`` on other seeds and other games).
 2. ``*_episodes_to_converge`` (median over seeds), ``speedup`` (flat over MAXQ),
    ``*_final_return`` (mean over seeds), ``*_table_entries`` (mean over seeds, at the end),
    ``steps_per_s`` (training throughput in these runs), and the episodes until each learner's
@@ -129,7 +129,7 @@ SWEEP_FINALISTS = 3
 MAX_FINAL_EPSILON = 0.05
 SWEEP_SCORES = ("curve", "fresh")
 """What a sweep ranks configurations by (``--score``): ``curve``, the mean of the learning curve's
-last 20 % on the ``SWEEP_EVAL_BASE`` tuning games (every sweep so far); ``fresh``, the final
+last 20 % on the ``SWEEP_EVAL_BASE`` tuning games (every sweep before session 9); ``fresh``, the final
 agent's mean return on ``SWEEP_FRESH_GAMES`` games no curve has played (``docs/task-graph.md``,
 session 8: the curve's 20 games, shared by every configuration, reward what suits them)."""
 SWEEP_FRESH_GAMES = 300
@@ -198,8 +198,9 @@ PERSONALISATION_SEEDS = tuple(range(1, 11))
 """Simulated people per profile of the decision's stage-2 check (the deliberation benchmark's first block)."""
 PERSONALISATION_MAX_GAMES = 5.0
 """A MAXQ preset is the robot's stage 1, and stage 2 starts from it: the decision admits a MAXQ
-configuration only if, trained as the robot's (seed 0), every kind of person is personalised in
-at most this many games (``personalisation_games``, issue 4's "within a handful of games")."""
+configuration only if, trained as the robot's (seed 0), ``personalisation_games`` is at most
+this (the largest over the kinds of person of the median games to settle; none when a kind's
+median person does not settle): issue 4's "within a handful of games"."""
 
 
 @dataclass(frozen=True)
@@ -706,11 +707,6 @@ def settings_of(row: dict[str, Any]) -> LearnerSettings:
 def choose(rows: Sequence[dict[str, Any]], score: str = "curve") -> dict[str, Any]:
     """The best ``score`` (the final return, or the fresh games' return); among rows within
     ``SWEEP_TOLERANCE`` of it, the fastest to converge."""
-    key = _score_key(score)
-    missing = [row for row in rows if row[key] is None]
-    if missing:
-        raise ValueError(f"cannot choose by the {score} score: {len(missing)} of {len(rows)} configurations "
-                         "have none (a fresh score needs every run to have played the fresh games)")
     return choose_admissible(rows, score, lambda _row: True)
 
 
@@ -721,9 +717,13 @@ def choose_admissible(rows: Sequence[dict[str, Any]], score: str,
     ``admissible`` is asked lazily, best score first and then fastest first, as it may be costly.
 
     Raises:
-        ValueError: If no row is admissible.
+        ValueError: If a row has no such score, or no row is admissible.
     """
     key = _score_key(score)
+    missing = [row for row in rows if row[key] is None]
+    if missing:
+        raise ValueError(f"cannot choose by the {score} score: {len(missing)} of {len(rows)} configurations "
+                         "have none (a fresh score needs every run to have played the fresh games)")
     by_score = sorted(rows, key=lambda row: -row[key])
     best = next((row for row in by_score if admissible(row)), None)
     if best is None:
@@ -907,16 +907,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """Command-line options."""
     ap = argparse.ArgumentParser(prog="python -m benchmarks.learning", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="A smoke run (two seeds, short budgets)")
-    ap.add_argument("--sweep", action="store_true", help="Run the hyper-parameter sweep instead")
-    ap.add_argument("--sweep-schedules", action="store_true",
-                    help="Sweep the schedule options (exploration floor, annealed alpha) over each learner's "
-                         "best configurations of the --sweep grid")
-    ap.add_argument("--sweep-discount", action="store_true",
-                    help="Sweep the discount per second over each learner's schedules-sweep finalists")
-    ap.add_argument("--decide", action="store_true",
-                    help=f"The decision: each learner's DECISION_CANDIDATES on {len(DECISION_SEEDS)} learner seeds and "
-                         f"{SWEEP_FRESH_GAMES} fresh games; MAXQ's must also personalise (stage 2)")
-    ap.add_argument("--throughput", action="store_true", help="Only measure training steps/s (run it when quiet)")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--sweep", action="store_true", help="Run the hyper-parameter sweep instead")
+    mode.add_argument("--sweep-schedules", action="store_true",
+                      help="Sweep the schedule options (exploration floor, annealed alpha) over each learner's "
+                           "best configurations of the --sweep grid")
+    mode.add_argument("--sweep-discount", action="store_true",
+                      help="Sweep the discount per second over each learner's schedules-sweep finalists")
+    mode.add_argument("--decide", action="store_true",
+                      help=f"The decision: each learner's DECISION_CANDIDATES on {len(DECISION_SEEDS)} learner seeds and "
+                           f"{SWEEP_FRESH_GAMES} fresh games (always the fresh score); MAXQ's must also personalise "
+                           "(stage 2, trained with the full budget even with --quick)")
+    mode.add_argument("--throughput", action="store_true", help="Only measure training steps/s (run it when quiet)")
     ap.add_argument("--jobs", type=int, help="Worker processes (default: 2, or 1 on a 1-CPU machine)")
     ap.add_argument("--seeds", type=int, help="Number of reported seeds (from 0)")
     ap.add_argument("--learner", choices=("maxq", "flat", "both"), default="both",

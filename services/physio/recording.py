@@ -5,8 +5,9 @@ line, each with a ``type``:
 
 - ``header``: starts a session: ``format`` (``"brian.physio.recording"``), ``version``,
   ``source``, ``created`` (UTC, ISO 8601) and ``pipeline`` (the pipeline settings in force).
-  Version 2 (written since the baseline had modes) always names ``pipeline.baseline``; version 1
-  settings without it were recorded before the modes, and are read as ``fixed``. A header
+  Version 2 (written since session 9) always has ``pipeline`` and names ``pipeline.baseline``;
+  version 1 settings without it were recorded before the modes, and are read as ``fixed`` (version
+  1 was also written, with the mode, for a while after the modes came). A header
   without a version (hand-written) is version 1; a newer version than :data:`VERSION`, or
   another ``format``, fails at configure;
 - inputs, in the order the pipeline got them: ``reading`` (``t_ns``, ``bpm``, ``contact``),
@@ -247,7 +248,7 @@ def _header_version(path: Path, line: int, header: dict[str, Any]) -> int:
         raise ConfigError(f"{path}:{line}: the header's format is {fmt!r}, not {FORMAT}")
     version = header.get("version", 1)
     if not isinstance(version, int) or isinstance(version, bool):
-        raise ConfigError(f"{path}:{line}: the header's version must be a whole number, got {version!r}")
+        raise ConfigError(f"{path}:{line}: the header's version must be an integer, got {version!r}")
     if not 1 <= version <= VERSION:
         raise ConfigError(f"{path}:{line}: recorded in version {version} of {FORMAT}; this code reads versions "
                           f"1-{VERSION} (a newer Brian wrote it, or the header is damaged)")
@@ -256,6 +257,8 @@ def _header_version(path: Path, line: int, header: dict[str, Any]) -> int:
 
 def _pipeline_from(path: Path, line: int, data: Any, version: int) -> PipelineConfig | None:
     if data is None:
+        if version >= 2:
+            raise ConfigError(f"{path}:{line}: a version-{version} header must hold its pipeline settings")
         return None
     if isinstance(data, dict) and "baseline" not in data:
         if version >= 2:

@@ -261,7 +261,10 @@ def test_every_version_this_code_wrote_reads_with_the_baseline_it_was_recorded_w
 
 @pytest.mark.parametrize(("header", "match"), [
     ({"version": 3}, r"r.jsonl:1: recorded in version 3 of brian.physio.recording; this code reads versions 1-2"),
-    ({"version": "2"}, r"r.jsonl:1: the header's version must be a whole number, got '2'"),
+    ({"version": "2"}, r"r.jsonl:1: the header's version must be an integer, got '2'"),
+    ({"version": True}, r"r.jsonl:1: the header's version must be an integer, got True"),
+    ({"version": 2.0}, r"r.jsonl:1: the header's version must be an integer, got 2.0"),
+    ({"version": 2}, r"r.jsonl:1: a version-2 header must hold its pipeline settings"),
     ({"version": 0}, r"r.jsonl:1: recorded in version 0 of brian.physio.recording"),
     ({"version": 2, "format": "polar.export"}, r"r.jsonl:1: the header's format is 'polar.export', "
                                                 r"not brian.physio.recording"),

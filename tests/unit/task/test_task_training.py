@@ -267,6 +267,13 @@ def test_the_decision_takes_the_fastest_admissible_candidate_near_the_best_admis
     row = next(r for r in out["maxq"]["finalists"] if learning.settings_of(r) == best)
     assert row["fresh_return"] == pytest.approx(44.0) and len(row["per_seed_fresh"]) == len(learning.DECISION_SEEDS)
     assert row["episodes_to_converge"] == 1500
+    # the window is measured from the best *admissible* score: refusing the top one lets in a fast
+    # row within 5 of the best admissible one that is not within 5 of the top
+    rows = [{"fresh_return": 50.0, "episodes_to_converge": 900.0, "name": "top"},
+            {"fresh_return": 46.0, "episodes_to_converge": 1000.0, "name": "next"},
+            {"fresh_return": 42.0, "episodes_to_converge": 100.0, "name": "fast"}]
+    assert learning.choose_admissible(rows, "fresh", lambda r: r["name"] != "top")["name"] == "fast"
+    assert learning.choose(rows, "fresh")["name"] == "top"
     with pytest.raises(ValueError, match="none of 4 configurations is admissible"):
         learning.choose_admissible(out["maxq"]["finalists"], "fresh", lambda r: False)
     assert learning.choose_admissible(out["flat"]["finalists"], "fresh", lambda r: True) == \
@@ -283,11 +290,32 @@ def test_each_preset_is_a_decision_candidate_and_the_others_are_discount_sweep_c
         # all but the last (the incumbent, the preset before the fresh-scored chain) are from the discount sweep
         assert all((algorithm, s) in grid for s in cands[:-1])
         assert (algorithm, cands[-1]) not in grid
+    assert MAXQ_STAGE1 == learning.DECISION_CANDIDATES["maxq"][-1]  # the decision kept MAXQ's (session 9)
+    assert FLAT_STAGE1 != learning.DECISION_CANDIDATES["flat"][-1]  # and changed flat Q's
 
 
-def test_flat_q_is_always_admissible_and_a_maxq_check_is_the_personalisation_bar() -> None:
-    assert learning.personalises("flat", learning.LearnerSettings()) == {"ok": True}
-    assert learning.PERSONALISATION_MAX_GAMES <= 5 and len(learning.PERSONALISATION_SEEDS) == 10
+@pytest.mark.parametrize(("result", "ok"), [(1.0, True), (5.0, True), (5.5, False), (None, False)])
+def test_a_maxq_candidate_is_admitted_when_stage_2_personalises_from_it_within_the_limit(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, result: float | None, ok: bool) -> None:
+    from services.deliberation import learned, personalisation
+
+    candidate = learning.LearnerSettings(alpha=0.3, epsilon_decay=0.99, initial_value=1.0)
+    trained, played = [], []
+    monkeypatch.setattr(learned, "ensure_stage1",
+                        lambda policy, d, seed: trained.append((policy, seed)) or (None, tmp_path / "s1.json.gz"))
+
+    def figures(policy, d, seeds, games):
+        played.append((policy, tuple(seeds), games))
+        return {"personalisation_games": result, "settled": {}, "median_games": {}}
+
+    monkeypatch.setattr(personalisation, "personalisation_figures", figures)
+    out = learning.personalises("maxq", candidate)
+    assert out["ok"] is ok and out["personalisation_games"] == result
+    assert trained[0][0].stage1_learner() == candidate and trained[0][1] == 0  # trained as the robot's
+    policy, seeds, n = played[0]
+    assert policy.stage1_file == tmp_path / "s1.json.gz" and policy.alpha == 0.3
+    assert seeds == learning.PERSONALISATION_SEEDS and n == 15
+    assert learning.personalises("flat", candidate) == {"ok": True}  # flat Q is not deployed
 
 
 def test_a_maxq_candidate_is_checked_with_every_default_the_preset_gives_the_robot() -> None:
