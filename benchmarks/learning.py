@@ -85,9 +85,11 @@ import multiprocessing
 import os
 import statistics
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
 from typing import Any
 
 from rich.console import Console
@@ -694,6 +696,7 @@ def summarise_configs(results: Sequence[RunResult], algorithm: Algorithm, score:
         table.append({**asdict(s), "seeds": [c.seed for c in curves],
                       "final_return": round(statistics.fmean(c.final_return() for c in curves), 2),
                       "fresh_return": round(statistics.fmean(fresh), 2) if len(fresh) == len(runs) else None,
+                      "per_seed_fresh": [round(f, 2) for f in fresh],
                       "episodes_to_converge": _median_or_none(conv), "per_seed_converge": conv,
                       "table_entries": round(statistics.fmean(c.entries[-1] for c in curves))})
     return sorted(table, key=lambda row: -(row[key] if row[key] is not None else -math.inf))
@@ -805,9 +808,6 @@ def decide(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("ma
     out: dict[str, Any] = {"score": "fresh", "seeds": DECISION_SEEDS}
     for algorithm in learners:
         rows = summarise_configs(results, algorithm, "fresh")
-        for row in rows:
-            mine = [r for r in results if r.spec.algorithm == algorithm and r.spec.settings == settings_of(row)]
-            row["per_seed_fresh"] = [round(r.fresh.mean_return, 2) for r in mine if r.fresh is not None]
         checks: dict[LearnerSettings, dict[str, Any]] = {}
 
         def ok(row: dict[str, Any], algorithm: Algorithm = algorithm, checks=checks) -> bool:
@@ -819,7 +819,7 @@ def decide(plan: Plan, pool: Any, log: Any, learners: Sequence[Algorithm] = ("ma
                 log(f"decision: {algorithm} {s.label()} admissible: {checks[s]['ok']}")
             return bool(checks[s]["ok"])
 
-        out[algorithm] = {"pass1": rows, "finalists": rows, "chosen": choose_admissible(rows, "fresh", ok),
+        out[algorithm] = {"finalists": rows, "chosen": choose_admissible(rows, "fresh", ok),
                           "checks": [{**asdict(s), **c} for s, c in checks.items()]}
     return out
 
@@ -839,9 +839,6 @@ def personalises(algorithm: Algorithm, settings: LearnerSettings) -> dict[str, A
     ``ok`` when it is at most ``PERSONALISATION_MAX_GAMES``. Flat Q is not deployed: always ok."""
     if algorithm != "maxq":
         return {"ok": True}
-    import tempfile
-    from pathlib import Path
-
     from services.deliberation.learned import ensure_stage1
     from services.deliberation.personalisation import personalisation_figures
 
@@ -862,9 +859,10 @@ def render_sweep(result: dict[str, Any], console: Console) -> None:
         part = result.get(algorithm)
         if part is None:
             continue
-        for name, rows in (("pass 1", part["pass1"]), ("finalists", part["finalists"])):
-            if name == "pass 1" and rows is part["finalists"]:
-                continue  # the decision has one pass
+        for name, key in (("pass 1", "pass1"), ("finalists", "finalists")):
+            if key not in part:
+                continue  # the decision has one pass, its finalists
+            rows = part[key]
             t = Table("alpha", "decay", "init", "eps floor", "alpha schedule", "gamma/s", "final return",
                       "fresh games", "episodes to converge", "per seed", "entries",
                       title=f"sweep {name}: {algorithm} (ranked by {result.get('score', 'curve')})")

@@ -1207,13 +1207,10 @@ def report_tracking(out: dict[str, Any]) -> None:
         for model, c in block.items():
             rows(f"long {name} {model}", c)
     d = out["decision"]
-    print(f"\nTracking becomes the default (read by {d['reader']}): {'yes' if d['adopt'] else 'no'}")
-    for m in d["worse_than_fixed"]:
-        print(f"  worse than fixed: {m}")
-    for m in d["not_better_where_rest_moves"]:
-        print(f"  not better where the resting rate moves: {m}")
-    for m in d["rule_worse_than_fixed"]:
-        print(f"  (rule) worse than fixed: {m}")
+    _print_decision(f"Tracking becomes the default (read by {d['reader']})", d,
+                    (("worse_than_fixed", "worse than fixed"),
+                     ("not_better_where_rest_moves", "not better where the resting rate moves"),
+                     ("rule_worse_than_fixed", "(rule) worse than fixed")))
 
 
 SWEEP_BASELINE: tuple[tuple[str, dict[str, Any]], ...] = (
@@ -1346,12 +1343,16 @@ def report_fitted(out: dict[str, Any]) -> None:
         for kind in ("grid", "decisions"):
             print(f"    fitted - rule, paired 95% ({kind}): " + ", ".join(
                 f"{s[:3]} {100 * v[0]:+.1f}..{100 * v[1]:+.1f}" for s, v in res["pooled"]["diff_ci95"][kind].items() if v))
-    d = out["decision"]
-    print(f"\nBecomes the default: {'yes' if d['adopt'] else 'no'}")
-    for m in d["misses_paper"]:
-        print(f"  misses the paper: {m}")
-    for m in d["worse_than_rule"]:
-        print(f"  worse than the rule: {m}")
+    _print_decision("Becomes the default", out["decision"],
+                    (("misses_paper", "misses the paper"), ("worse_than_rule", "worse than the rule")))
+
+
+def _print_decision(heading: str, decision: dict[str, Any], reasons: tuple[tuple[str, str], ...]) -> None:
+    """A default decision: adopted or not, then each reason against it under its label."""
+    print(f"\n{heading}: {'yes' if decision['adopt'] else 'no'}")
+    for key, label in reasons:
+        for m in decision[key]:
+            print(f"  {label}: {m}")
 
 
 def _clean(obj: Any) -> Any:

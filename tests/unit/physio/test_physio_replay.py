@@ -12,8 +12,7 @@ import pytest
 from common.config import ConfigError
 from services.physio.config import PhysioSettings, ReplaySettings
 from services.physio.pipeline_config import MAX_GAP_S, PipelineConfig
-from services.physio.recording import VERSION as RECORDING_VERSION
-from services.physio.recording import Item, Recorder, Recording, read_recording
+from services.physio.recording import VERSION as RECORDING_VERSION, Item, Recorder, Recording, read_recording
 from services.physio.sources.replay import ReplaySource, plan_items, play, replay_offline
 from services.physio.timeline import PhysioCore, SampleEntry, SensorEntry
 
