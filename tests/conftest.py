@@ -23,9 +23,21 @@ def _data_home_of_our_own(tmp_path_factory: pytest.TempPathFactory) -> Iterator[
     mp.undo()
 
 
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    """Keep each phase's report on the item, so a fixture can tell that its test failed."""
+    report = yield
+    setattr(item, f"report_{report.when}", report)
+    return report
+
+
 @pytest.fixture
-def system_factory(tmp_path: Path) -> Iterator:
-    """Make :class:`System` instances; every one is stopped at the end of the test."""
+def system_factory(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator:
+    """Make :class:`System` instances; every one is stopped at the end of the test.
+
+    When the test fails, each system's account of the run (what it recorded and rejected, the
+    tail of every service's log) is printed, so a failure on CI can be read without a rerun.
+    """
     made: list[System] = []
 
     def make(**kwargs) -> System:
@@ -34,7 +46,10 @@ def system_factory(tmp_path: Path) -> Iterator:
         return sys_
 
     yield make
+    report = getattr(request.node, "report_call", None)
     for s in made:
+        if report is not None and report.failed:
+            print(s.account())
         s.stop()
 
 

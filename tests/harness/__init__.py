@@ -116,6 +116,25 @@ class System:
         path = self.tmp / "logs" / f"{service}.log"
         return path.read_text(errors="replace") if path.exists() else ""
 
+    def account(self, tail_lines: int = 40, last_messages: int = 8) -> str:
+        """What this system saw, for a failed test's report: the services alive, every recorded
+        topic (its count and last few messages), every rejected payload, each log's tail."""
+        with self._cond:
+            alive = sorted(self.alive)
+            records = {k: [m for _, m in v] for k, v in self.records.items()}
+            rejected = list(self.rejected)
+        lines = [f"== system in {self.tmp} (robot {self.robot}, base port {self.port}); alive: {alive}"]
+        for key, msgs in sorted(records.items()):
+            lines.append(f"-- {key}: {len(msgs)} recorded; the last {min(len(msgs), last_messages)}:")
+            lines += [f"   {m!r}"[:400] for m in msgs[-last_messages:]]
+        lines.append(f"-- rejected payloads: {len(rejected)}")
+        lines += [f"   {key}: {why}"[:400] for key, why in rejected[-last_messages:]]
+        for service in self.services:
+            text = self.logs(service).splitlines()
+            lines.append(f"-- {service}.log, the last {min(len(text), tail_lines)} of {len(text)} lines:")
+            lines += [f"   {line}"[:600] for line in text[-tail_lines:]]
+        return "\n".join(lines)
+
     # -- recording ---------------------------------------------------------------------------
     def _drain_loop(self) -> None:
         while not self._stop.is_set():

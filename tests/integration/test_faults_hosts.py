@@ -85,9 +85,22 @@ def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_
     def games(event: str) -> list:
         return [g for g in system.messages(topics.DELIB_GAME) if g.event == event]
 
+    def game_over() -> bool:
+        """No game is running, by deliberation's own account: an event it publishes in the moment
+        after a restart, before this session has reconnected to it, is never recorded here."""
+        try:
+            return not system.bus.query(topics.DELIB_GAME_Q, system.robot, GameRequest(op="state"), timeout=2).active
+        except QueryError:
+            return False  # deliberation is restarting
+
+    plays = 0
+
     def play() -> None:
+        nonlocal plays
+        started = len(games("started"))
         assert system.bus.query(topics.DELIB_GAME_Q, system.robot, GameRequest(op="start", user_id=USER)).ok
-        system.wait_for(lambda: len(games("started")) > len(games("ended")), 10, "the game to start")
+        plays += 1
+        system.wait_for(lambda: len(games("started")) > started, 10, "the game to start")
 
     play()
     lost = checked = 0
@@ -95,9 +108,9 @@ def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_
     for svc in order:
         # The game resumed after the previous kill: a new decision (a new acknowledged update).
         n = len(system.messages(topics.DELIB_DECISION))
-        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n
-                        or len(games("ended")) == len(games("started")), 60, "the game to go on")
-        if len(games("ended")) == len(games("started")):
+        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n or game_over(), 60,
+                        "the game to go on")
+        if game_over():
             play()  # the game ended between kills: the next kills land in the person's next game
         before = _users(system, "export").export  # what deliberation reports as stored: acknowledged too
         t0, back, acked = _kill_at_random(system, svc, rng, back_within=30,
@@ -113,20 +126,21 @@ def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_
             assert after["entries"] == before["entries"] and after["counters"] == before["counters"], svc
         checked += 1
         n = len(system.messages(topics.DELIB_DECISION))
-        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n
-                        or len(games("ended")) == len(games("started")), 60, f"the game to go on after {svc}")
+        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n or game_over(), 60,
+                        f"the game to go on after {svc}")
         resumed_s.append(round(time.monotonic() - t0, 2))
-    ended = system.wait_for(lambda: len(games("ended")) == len(games("started")) and games("ended"), 150,
-                            "the last game to end")
+    system.wait_for(game_over, 150, "the last game to end")
     final = _users(system, "export").export
     lost += max(0, _acked(system) - final["seq"])
     assert lost == 0
-    assert [g.reason for g in ended] == ["all pairs found"] * len(ended)
-    assert final["counters"].get("games_completed") == len(ended), final["counters"]
+    # Every game played ended with all pairs found, by the stored counters (each game's end is
+    # committed with them) and by every ended event recorded.
+    assert final["counters"].get("games") == final["counters"].get("games_completed") == plays, final["counters"]
+    assert {g.reason for g in games("ended")} <= {"all pairs found"}
     assert "resumed game" in system.logs("deliberation")
     with capsys.disabled():
         print("\nin-game kill figures:", json.dumps({
-            "kills": len(order), "survived": checked, "order": order, "games": len(ended),
+            "kills": len(order), "survived": checked, "order": order, "games": plays,
             "acknowledged_updates": _acked(system), "updates_lost": lost, "back_s": back_s,
             "max_back_s": max(back_s), "resumed_s": resumed_s, "max_resumed_s": max(resumed_s)}))
 
