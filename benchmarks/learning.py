@@ -26,7 +26,12 @@ the terms):
    seeds (Welch's 95 % interval on the per-seed test returns: it includes the training
    variance between seeds). An interval that contains 0 means "not significantly different",
    which is not the bar "at least as good".
-5. MAXQ as deployed (informational): each MAXQ agent after stage 1's ``REFRESH_EPISODES``
+5. MAXQ against flat Q on ``further_games`` further games (``further_seed_base + k``, a fourth
+   disjoint set that no other figure and no choice has used), paired per game as on the test games. A
+   game's return varies with an sd of about 48, so one set's mean difference moves by several
+   points from set to set (``docs/task-graph.md``, "Which games"); the further games are the
+   larger sample.
+6. MAXQ as deployed (informational): each MAXQ agent after stage 1's ``REFRESH_EPISODES``
    refresh games, on the evaluation games and the test games, and paired against flat Q there;
    not played with no refresh games (the default), when the deployed agent is the curve's.
 
@@ -137,8 +142,9 @@ session 8: the curve's 20 games, shared by every configuration, reward what suit
 SWEEP_FRESH_GAMES = 300
 SWEEP_FRESH_BASE = 2_500_000
 """Fresh game ``k`` is reset with seed ``SWEEP_FRESH_BASE + k``: disjoint from the evaluation
-(``1_000_000 + k``), tuning (``2_000_000 + k``), test and further (``3_000_000 + k`` to
-``5_000_000 + k``) and refresh (``6_000_000 + seed``) games."""
+(``1_000_000 + k``), tuning (``2_000_000 + k``), test and earlier sessions' further (``3_000_000 + k``
+to ``5_000_000 + k``), refresh (``6_000_000 + seed``) and the benchmark's further (``7_000_000 + k``)
+games."""
 
 # The schedules sweep (``--sweep-schedules``): each learner's best configurations of the grid
 # above crossed with the schedule options. Its bases are each learner's pass-1 top
@@ -219,6 +225,8 @@ class Plan:
         eval_seed_base: First evaluation game's seed.
         test_games: Games of the policy comparison (trained learners against the rule policy).
         test_seed_base: First test game's seed.
+        further_games: Further games every trained learner plays (the larger paired comparison).
+        further_seed_base: First further game's seed.
         jobs: Worker processes.
         budget_s: Watchdog: the run is aborted after this many seconds.
     """
@@ -232,6 +240,8 @@ class Plan:
     eval_seed_base: int = 1_000_000
     test_games: int = 200
     test_seed_base: int = 3_000_000
+    further_games: int = 900
+    further_seed_base: int = 7_000_000
     jobs: int = min(2, os.cpu_count() or 1)
     budget_s: float = 3600.0
 
@@ -239,7 +249,7 @@ class Plan:
     def quick(cls) -> Plan:
         """A smoke run: two seeds, short budgets, few games."""
         return cls(seeds=(0, 1), maxq_episodes=200, flat_episodes=2000, maxq_every=10, flat_every=100,
-                   eval_games=10, test_games=30, budget_s=900.0)
+                   eval_games=10, test_games=30, further_games=30, budget_s=900.0)
 
     def for_sweep(self) -> Plan:
         """The sweep's evaluation: the same points, 20 games (cheaper), other games."""
@@ -267,6 +277,7 @@ class RunSpec:
     protocol: EvalProtocol
     test_seeds: tuple[int, ...] = ()
     fresh_seeds: tuple[int, ...] = ()
+    further_seeds: tuple[int, ...] = ()
 
 
 @dataclass
@@ -281,6 +292,7 @@ class RunResult:
     refreshed_eval: EvalResult | None = None
     refreshed_test: EvalResult | None = None
     fresh: EvalResult | None = None
+    further: EvalResult | None = None
 
 
 def run_one(spec: RunSpec) -> RunResult:
@@ -296,6 +308,7 @@ def run_one(spec: RunSpec) -> RunResult:
     curve, agent = learning_curve(spec.algorithm, spec.settings, spec.seed, spec.episodes, spec.protocol)
     fresh = evaluate_agent(agent, make_env(), spec.fresh_seeds) if spec.fresh_seeds else None
     test = evaluate_agent(agent, make_env(), spec.test_seeds) if spec.test_seeds else None
+    further = evaluate_agent(agent, make_env(), spec.further_seeds) if spec.further_seeds else None
     greedy = refreshed_eval = refreshed_test = None
     if spec.test_seeds and spec.algorithm == "maxq":
         greedy = evaluate_agent(agent, make_env(), spec.test_seeds, mode="hierarchical_greedy")
@@ -303,7 +316,8 @@ def run_one(spec: RunSpec) -> RunResult:
             refresh_root_values(agent, spec.seed)  # in place: the other figures are taken already
             refreshed_eval = evaluate_agent(agent, make_env(), spec.protocol.seeds())
             refreshed_test = evaluate_agent(agent, make_env(), spec.test_seeds)
-    return RunResult(spec, curve, test, time.perf_counter() - start, greedy, refreshed_eval, refreshed_test, fresh)
+    return RunResult(spec, curve, test, time.perf_counter() - start, greedy, refreshed_eval, refreshed_test, fresh,
+                     further)
 
 
 def run_all(specs: Sequence[RunSpec], pool: Any, log: Any) -> list[RunResult]:
@@ -387,6 +401,10 @@ def algorithm_figures(results: Sequence[RunResult], rule_eval_return: float) -> 
         out["test_undesired"] = round(statistics.fmean(t.undesired for t in tests), 3)
         out["test_steps"] = round(statistics.fmean(t.steps for t in tests), 1)
         out["test_questions"] = round(statistics.fmean(t.questions for t in tests), 2)
+    further = [r.further for r in results if r.further is not None]
+    if further:
+        out["further_return"] = round(statistics.fmean(t.mean_return for t in further), 2)
+        out["further_return_per_seed"] = [round(t.mean_return, 2) for t in further]
     greedy = [r.test_hierarchical_greedy for r in results if r.test_hierarchical_greedy is not None]
     if greedy:
         out["test_return_hierarchical_greedy"] = round(statistics.fmean(t.mean_return for t in greedy), 2)
@@ -448,6 +466,10 @@ def figures(plan: Plan, results: Sequence[RunResult], rule_eval: EvalResult, rul
     deployed_tests = [r.refreshed_test for r in results if r.refreshed_test is not None]
     if comparison and deployed_tests:
         comparison["deployed_paired_per_game"] = compare_on_test_games(deployed_tests, flat_tests)["paired_per_game"]
+    maxq_further = [r.further for r in results if r.spec.algorithm == "maxq" and r.further is not None]
+    flat_further = [r.further for r in results if r.spec.algorithm == "flat" and r.further is not None]
+    if comparison and maxq_further and flat_further:
+        comparison["further_paired_per_game"] = compare_on_test_games(maxq_further, flat_further)["paired_per_game"]
     speedup = (f["episodes_to_converge"] / m["episodes_to_converge"]
                if m["episodes_to_converge"] and f["episodes_to_converge"] else None)
     fig: dict[str, Any] = {
@@ -480,6 +502,10 @@ def figures(plan: Plan, results: Sequence[RunResult], rule_eval: EvalResult, rul
             "flat_questions_per_game": f.get("test_questions"),
             "rule_questions_per_game": round(rule_test.questions, 2),
             "maxq_hierarchical_greedy_return": m.get("test_return_hierarchical_greedy"),
+            "further_games": plan.further_games,
+            "further_seed_base": plan.further_seed_base,
+            "maxq_further_return": m.get("further_return"),
+            "flat_further_return": f.get("further_return"),
         },
         "rule_eval_return": round(rule_eval.mean_return, 2),
         "final_return_comparison": comparison,
@@ -543,6 +569,12 @@ def render(fig: dict[str, Any], console: Console) -> None:
         console.print(f"MAXQ - flat Q, paired over the {g['games']} test games: {g['mean_difference']:+.2f}, 95 % CI "
                       f"[{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}] (MAXQ ahead on {g['maxq_better_games']} games, "
                       f"flat Q on {g['flat_better_games']})")
+        if "further_paired_per_game" in c:
+            g = c["further_paired_per_game"]
+            console.print(f"MAXQ - flat Q, paired over the {g['games']} further games (returns {_fmt(p['maxq_further_return'])} "
+                          f"and {_fmt(p['flat_further_return'])}): {g['mean_difference']:+.2f}, 95 % CI "
+                          f"[{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}] (MAXQ ahead on {g['maxq_better_games']} games, "
+                          f"flat Q on {g['flat_better_games']})")
         if "deployed_paired_per_game" in c:
             g = c["deployed_paired_per_game"]
             console.print(f"MAXQ as deployed - flat Q, paired over the test games: {g['mean_difference']:+.2f}, 95 % CI "
@@ -587,8 +619,9 @@ def _list(xs: Sequence[Any]) -> str:
 def benchmark(plan: Plan, pool: Any, log: Any) -> tuple[list[RunResult], EvalResult, EvalResult]:
     """The reported runs, and the rule policy on the evaluation and the test games."""
     test_seeds = tuple(plan.test_seed_base + k for k in range(plan.test_games))
+    further_seeds = tuple(plan.further_seed_base + k for k in range(plan.further_games))
     settings = {"maxq": MAXQ_STAGE1, "flat": FLAT_STAGE1}
-    specs = [RunSpec(a, settings[a], seed, plan.episodes(a), plan.protocol(a), test_seeds)
+    specs = [RunSpec(a, settings[a], seed, plan.episodes(a), plan.protocol(a), test_seeds, further_seeds=further_seeds)
              for a in ("maxq", "flat") for seed in plan.seeds]
     results = run_all(specs, pool, log)
     env = make_env()

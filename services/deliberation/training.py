@@ -202,8 +202,8 @@ REFRESH_EPSILON = 0.3
 REFRESH_SEED_BASE = 6_000_000
 """The refresh games' environment is seeded with this plus the learner's seed: disjoint from the
 training seeds, the evaluation and sweep games (``1_000_000 + k``, ``2_000_000 + k``) and the
-learning benchmark's test and further games (``3_000_000 + k`` to ``5_000_000 + k``; it was
-``3_000_000``, which overlapped the test games while the refresh ran)."""
+learning benchmark's test and further games (``3_000_000 + k`` to ``5_000_000 + k`` and
+``7_000_000 + k``; it was ``3_000_000``, which overlapped the test games while the refresh ran)."""
 FLAT_STAGE1 = LearnerSettings(alpha=0.05, epsilon_decay=0.99975, initial_value=0.0)
 """Flat Q-learning's stage-1 hyper-parameters (until session 9 alpha 0.025, an exploration floor of
 0.02 and 0.99 per second: the decision's incumbent)."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import statistics
 from dataclasses import asdict
 from pathlib import Path
 
@@ -406,3 +407,38 @@ def test_a_maxq_run_is_also_measured_as_deployed_after_the_refresh_games(monkeyp
     assert figures["test_return"] == pytest.approx(round(maxq.refreshed_test.mean_return, 2))
     assert figures["eval_return_before"] == pytest.approx(round(maxq.curve.returns[-1], 2))
     assert "deployed" not in learning.algorithm_figures([flat], rule_eval_return=0.0)
+
+
+def test_the_further_games_are_disjoint_from_every_other_set() -> None:
+    from services.deliberation.training import REFRESH_SEED_BASE
+
+    plan = learning.Plan()
+    further = {plan.further_seed_base + k for k in range(plan.further_games)}
+    others = (set(plan.protocol("maxq").seeds()) | set(plan.protocol("flat").seeds())
+              | set(plan.for_sweep().protocol("maxq").seeds()) | set(learning.fresh_seeds())
+              | {plan.test_seed_base + k for k in range(plan.test_games)}
+              | {b + k for b in (4_000_000, 5_000_000) for k in range(1000)}  # earlier sessions' selections
+              | set(range(REFRESH_SEED_BASE, REFRESH_SEED_BASE + 1000)))
+    assert len(further) == plan.further_games == 900
+    assert not further & others
+
+
+def test_the_further_games_are_played_by_the_curves_agent_and_compared_paired(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(learning, "REFRESH_EPISODES", 3)  # a refresh must not reach the further games
+    protocol = EvalProtocol(every=5, games=1, seed_base=500)
+    settings = LearnerSettings(alpha=0.2, epsilon_decay=0.9, initial_value=1.0)
+    further = (950, 951, 952)
+    runs = {a: learning.run_one(learning.RunSpec(a, settings, 4, 10, protocol, test_seeds=(900, 901),
+                                                 further_seeds=further)) for a in ("maxq", "flat")}
+    for algorithm, r in runs.items():
+        _, agent = learning_curve(algorithm, settings, 4, 10, protocol)  # the same run, replayed
+        assert evaluate_agent(agent, make_env(), further).returns == r.further.returns
+    assert runs["maxq"].refreshed_test is not None  # the refresh did run, after the further games
+    plan = learning.Plan(seeds=(4,), test_games=2, test_seed_base=900, further_games=3, further_seed_base=950)
+    rule = evaluate_rule_policy(make_env(), (900, 901))
+    fig = learning.figures(plan, [runs["maxq"], runs["flat"]], rule, rule, {"date": "-"}, 1.0)
+    paired = fig["final_return_comparison"]["further_paired_per_game"]
+    expected = statistics.fmean(runs["maxq"].further.returns) - statistics.fmean(runs["flat"].further.returns)
+    assert paired["games"] == 3 and paired["mean_difference"] == pytest.approx(round(expected, 2))
+    assert fig["policy_vs_rule"]["maxq_further_return"] == pytest.approx(round(runs["maxq"].further.mean_return, 2))
+    assert fig["policy_vs_rule"]["flat_further_return"] == pytest.approx(round(runs["flat"].further.mean_return, 2))
