@@ -26,8 +26,9 @@ the terms):
    seeds (Welch's 95 % interval on the per-seed test returns: it includes the training
    variance between seeds). An interval that contains 0 means "not significantly different",
    which is not the bar "at least as good".
-5. MAXQ against flat Q on ``further_games`` further games (``further_seed_base + k``, a fourth
-   disjoint set that no other figure and no choice has used), paired per game as on the test games. A
+5. MAXQ against flat Q on ``further_games`` further games (``further_seed_base + k``, another
+   disjoint set, which no choice of a preset or variant has used; its first 300 games are one of
+   the five sets in "Which games"), paired per game as on the test games. A
    game's return varies with an sd of about 48, so one set's mean difference moves by several
    points from set to set (``docs/task-graph.md``, "Which games"); the further games are the
    larger sample.

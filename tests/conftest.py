@@ -48,9 +48,11 @@ def system_factory(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator:
     yield make
     report = getattr(request.node, "report_call", None)
     for s in made:
-        if report is not None and report.failed:
-            print(s.account())
-        s.stop()
+        try:
+            if report is not None and report.failed:
+                print(s.account())
+        finally:
+            s.stop()
 
 
 @pytest.fixture(scope="session")

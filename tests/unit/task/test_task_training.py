@@ -424,7 +424,11 @@ def test_the_further_games_are_disjoint_from_every_other_set() -> None:
 
 
 def test_the_further_games_are_played_by_the_curves_agent_and_compared_paired(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(learning, "REFRESH_EPISODES", 3)  # a refresh must not reach the further games
+    # A refresh that changes the agent (3 games; REFRESH_EPISODES is also the function's default,
+    # fixed when it was defined) must not reach the further games.
+    real_refresh = learning.refresh_root_values
+    monkeypatch.setattr(learning, "REFRESH_EPISODES", 3)
+    monkeypatch.setattr(learning, "refresh_root_values", lambda agent, seed, **kw: real_refresh(agent, seed, episodes=3))
     protocol = EvalProtocol(every=5, games=1, seed_base=500)
     settings = LearnerSettings(alpha=0.2, epsilon_decay=0.9, initial_value=1.0)
     further = (950, 951, 952)
@@ -433,7 +437,8 @@ def test_the_further_games_are_played_by_the_curves_agent_and_compared_paired(mo
     for algorithm, r in runs.items():
         _, agent = learning_curve(algorithm, settings, 4, 10, protocol)  # the same run, replayed
         assert evaluate_agent(agent, make_env(), further).returns == r.further.returns
-    assert runs["maxq"].refreshed_test is not None  # the refresh did run, after the further games
+    maxq = runs["maxq"]  # the refresh did run, after the further games, and changed the play
+    assert maxq.refreshed_test is not None and maxq.refreshed_test.returns != maxq.test.returns
     plan = learning.Plan(seeds=(4,), test_games=2, test_seed_base=900, further_games=3, further_seed_base=950)
     rule = evaluate_rule_policy(make_env(), (900, 901))
     fig = learning.figures(plan, [runs["maxq"], runs["flat"]], rule, rule, {"date": "-"}, 1.0)
