@@ -567,15 +567,11 @@ def render(fig: dict[str, Any], console: Console) -> None:
     c = fig["final_return_comparison"]
     if c:
         g = c["paired_per_game"]
-        console.print(f"MAXQ - flat Q, paired over the {g['games']} test games: {g['mean_difference']:+.2f}, 95 % CI "
-                      f"[{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}] (MAXQ ahead on {g['maxq_better_games']} games, "
-                      f"flat Q on {g['flat_better_games']})")
+        console.print(f"MAXQ - flat Q, paired over the {g['games']} test games: {_paired(g)}")
         if "further_paired_per_game" in c:
             g = c["further_paired_per_game"]
-            console.print(f"MAXQ - flat Q, paired over the {g['games']} further games (returns {_fmt(p['maxq_further_return'])} "
-                          f"and {_fmt(p['flat_further_return'])}): {g['mean_difference']:+.2f}, 95 % CI "
-                          f"[{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}] (MAXQ ahead on {g['maxq_better_games']} games, "
-                          f"flat Q on {g['flat_better_games']})")
+            console.print(f"MAXQ - flat Q, paired over the {g['games']} further games (returns "
+                          f"{_fmt(p['maxq_further_return'])} and {_fmt(p['flat_further_return'])}): {_paired(g)}")
         if "deployed_paired_per_game" in c:
             g = c["deployed_paired_per_game"]
             console.print(f"MAXQ as deployed - flat Q, paired over the test games: {g['mean_difference']:+.2f}, 95 % CI "
@@ -585,6 +581,12 @@ def render(fig: dict[str, Any], console: Console) -> None:
             console.print(f"MAXQ - flat Q over seeds (Welch): {o['mean_difference']:+.2f}, 95 % CI "
                           f"[{o['ci95'][0]:+.2f}, {o['ci95'][1]:+.2f}]")
     console.print(f"total {fig['total_s']} s")
+
+
+def _paired(g: dict[str, Any]) -> str:
+    """A paired comparison (:func:`compare_on_test_games`'s ``paired_per_game``) as text."""
+    return (f"{g['mean_difference']:+.2f}, 95 % CI [{g['ci95'][0]:+.2f}, {g['ci95'][1]:+.2f}] "
+            f"(MAXQ ahead on {g['maxq_better_games']} games, flat Q on {g['flat_better_games']})")
 
 
 def _alpha_schedule(s: dict[str, Any]) -> str:

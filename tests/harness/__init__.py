@@ -14,9 +14,11 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from common.bus import Inbox, ZenohBus
+from common import topics
+from common.bus import Inbox, QueryError, ZenohBus
 from common.config import NetworkSettings
 from common.messages.base import DecodeError, Envelope, Message, decode
+from common.messages.deliberation import GameRequest
 from common.topics import SERVICES, Topic, liveliness_pattern, parse_liveliness_key
 from services.cli.ports import free_base_port
 from services.cli.supervisor import Supervisor
@@ -115,6 +117,15 @@ class System:
         """The log output of ``service`` so far."""
         path = self.tmp / "logs" / f"{service}.log"
         return path.read_text(errors="replace") if path.exists() else ""
+
+    def game_over(self) -> bool:
+        """Whether deliberation's ``game`` queryable says no game is running (False while it cannot
+        answer, as when it is restarting). Asked, not read from ``ended`` events: this session
+        listens nowhere, so it misses what a restarted service publishes before it reconnects."""
+        try:
+            return not self.bus.query(topics.DELIB_GAME_Q, self.robot, GameRequest(op="state"), timeout=2).active
+        except QueryError:
+            return False
 
     def account(self, tail_lines: int = 40, last_messages: int = 8) -> str:
         """What this system saw, for a failed test's report: the services alive, every recorded

@@ -60,16 +60,10 @@ def test_sigkill_of_deliberation_at_random_moments_loses_no_acknowledged_update_
     kills = sorted(rng.sample(range(2, 18), 6))
     done = []
 
-    def ended() -> bool:
-        try:
-            state = system.bus.query(topics.DELIB_GAME_Q, system.robot, GameRequest(op="state"), timeout=2)
-        except QueryError:
-            return False  # deliberation is restarting
-        return not state.active
-
     for at in kills:
-        system.wait_for(lambda at=at: len(system.messages(topics.DELIB_DECISION)) >= at or ended(), 90, f"decision {at}")
-        if ended():
+        system.wait_for(lambda at=at: len(system.messages(topics.DELIB_DECISION)) >= at or system.game_over(), 90,
+                        f"decision {at}")
+        if system.game_over():
             break
         done.append(at)
         pid = system.supervisor.pid("deliberation")
@@ -77,7 +71,7 @@ def test_sigkill_of_deliberation_at_random_moments_loses_no_acknowledged_update_
         system.wait_for(lambda pid=pid: system.supervisor.pid("deliberation") not in (None, pid)
                         and "deliberation" in system.alive, 30, "deliberation restarted")
     assert len(done) >= 3, f"only {len(done)} kills happened before the game ended"
-    system.wait_for(ended, 150, "the game to end")
+    system.wait_for(system.game_over, 150, "the game to end")
     stats = users(system, "export", "frank").export["counters"]
     assert stats.get("games_completed") == 1, stats
     # Each decision acknowledges the commit it follows. A commit lost in a kill would hand its

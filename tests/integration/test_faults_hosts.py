@@ -85,14 +85,6 @@ def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_
     def games(event: str) -> list:
         return [g for g in system.messages(topics.DELIB_GAME) if g.event == event]
 
-    def game_over() -> bool:
-        """No game is running, by deliberation's own account: an event it publishes in the moment
-        after a restart, before this session has reconnected to it, is never recorded here."""
-        try:
-            return not system.bus.query(topics.DELIB_GAME_Q, system.robot, GameRequest(op="state"), timeout=2).active
-        except QueryError:
-            return False  # deliberation is restarting
-
     plays = 0
 
     def play() -> None:
@@ -108,9 +100,9 @@ def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_
     for svc in order:
         # The game resumed after the previous kill: a new decision (a new acknowledged update).
         n = len(system.messages(topics.DELIB_DECISION))
-        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n or game_over(), 60,
+        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n or system.game_over(), 60,
                         "the game to go on")
-        if game_over():
+        if system.game_over():
             play()  # the game ended between kills: the next kills land in the person's next game
         before = _users(system, "export").export  # what deliberation reports as stored: acknowledged too
         t0, back, acked = _kill_at_random(system, svc, rng, back_within=30,
@@ -126,10 +118,10 @@ def test_sigkills_of_every_service_during_games_lose_no_acknowledged_update_and_
             assert after["entries"] == before["entries"] and after["counters"] == before["counters"], svc
         checked += 1
         n = len(system.messages(topics.DELIB_DECISION))
-        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n or game_over(), 60,
+        system.wait_for(lambda n=n: len(system.messages(topics.DELIB_DECISION)) > n or system.game_over(), 60,
                         f"the game to go on after {svc}")
         resumed_s.append(round(time.monotonic() - t0, 2))
-    system.wait_for(game_over, 150, "the last game to end")
+    system.wait_for(system.game_over, 150, "the last game to end")
     final = _users(system, "export").export
     lost += max(0, _acked(system) - final["seq"])
     assert lost == 0

@@ -428,7 +428,8 @@ def test_the_further_games_are_played_by_the_curves_agent_and_compared_paired(mo
     # fixed when it was defined) must not reach the further games.
     real_refresh = learning.refresh_root_values
     monkeypatch.setattr(learning, "REFRESH_EPISODES", 3)
-    monkeypatch.setattr(learning, "refresh_root_values", lambda agent, seed, **kw: real_refresh(agent, seed, episodes=3))
+    monkeypatch.setattr(learning, "refresh_root_values",
+                        lambda agent, seed, **kw: real_refresh(agent, seed, episodes=3))
     protocol = EvalProtocol(every=5, games=1, seed_base=500)
     settings = LearnerSettings(alpha=0.2, epsilon_decay=0.9, initial_value=1.0)
     further = (950, 951, 952)
