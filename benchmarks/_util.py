@@ -62,6 +62,28 @@ def _cpu_model() -> str:
     return platform.processor() or "?"
 
 
+def cpu_idle(sysfs: Path = Path("/sys")) -> dict[str, Any]:
+    """How idle CPUs wait (Linux): the cpuidle driver and, under KVM's ``haltpoll`` driver, how
+    long a guest CPU polls before halting (None where not readable).
+
+    Latency figures depend on it: a CPU that halts at once (``guest_halt_poll_ns`` 0) is woken
+    through the hypervisor, which put about 0.17 ms into every bare query on our 2-core VM
+    (``docs/benchmarks.md``, "Session 11").
+    """
+
+    def read(rel: str) -> str | None:
+        try:
+            return (sysfs / rel).read_text().strip()
+        except OSError:
+            return None
+
+    poll = read("module/haltpoll/parameters/guest_halt_poll_ns")
+    return {
+        "driver": read("devices/system/cpu/cpuidle/current_driver"),
+        "guest_halt_poll_ns": int(poll) if poll is not None and poll.isdigit() else None,
+    }
+
+
 def _version(dist: str) -> str:
     try:
         return importlib.metadata.version(dist)
@@ -86,6 +108,7 @@ def machine_info() -> dict[str, Any]:
         "msgpack": _version("msgpack"),
         "pydantic": _version("pydantic"),
         "loadavg_1m_start": round(os.getloadavg()[0], 2),
+        "cpu_idle": cpu_idle(),
     }
 
 
