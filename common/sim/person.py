@@ -71,6 +71,8 @@ class _Plan:
     cell: int | None = None
     utterance: Utterance | None = None
     source: str = "explore"  # how the second card was chosen: explore, memory, robot
+    after_line: float | None = None  # the end of the robot's line this time was counted from
+    before_line: float | None = None  # the time the line pushed back (it never comes earlier)
 
 
 @dataclass(frozen=True)
@@ -168,6 +170,7 @@ class SimulatedPerson:
             profile.location_confusion_prob,
         )
         self._robot_busy_until = -math.inf
+        self._line_start = self._line_end = -math.inf  # the robot's latest line
         self._replies: list[_Plan] = []
         self._outbox: list[PersonAct] = []
         self._plan: _Plan | None = None
@@ -310,10 +313,44 @@ class SimulatedPerson:
         self._clock = now
         end = now + max(0.0, duration)
         self._robot_busy_until = max(self._robot_busy_until, end)
+        self._line_start, self._line_end = now, end
         relief = self._p.relief.get(act.family, 0.0)
         if relief:
             self._affect.relieve(now, relief)
+        before = {id(p): (p, p.t) for p in self._pending()}  # holding each keeps its id unique
         self._react(act, now, end)
+        for p in self._pending():  # what the reaction timed from the line's end moves with it
+            was = before[id(p)][1] if id(p) in before else None
+            if was != p.t and p.t >= end:
+                p.after_line, p.before_line = end, was if was is not None and was < p.t else None
+
+    def robot_stopped(self, now: float) -> None:
+        """The robot's latest line was cut short at ``now`` (actuation reported it ``interrupted``
+        or ``failed``).
+
+        The robot is silent from ``now``: whatever the person timed from the end of that line
+        (an answer, a reaction to an instruction, a question held back while the robot talked)
+        comes as much earlier as the line was cut, but never before the time it had before the
+        line pushed it back. What they meant to do anyway is not moved. A stop from before the
+        latest line began, or after it ended, changes nothing.
+        """
+        end = self._line_end
+        if not self._line_start <= now < end:
+            return
+        self._advance(now)
+        now = max(now, self._clock)
+        if now >= end:
+            return
+        if self._robot_busy_until == end:  # else an earlier, longer line is still being said
+            self._robot_busy_until = now
+        for p in self._pending():
+            if p.after_line == end:
+                t = p.t - (end - now)
+                p.t, p.after_line = t if p.before_line is None else max(t, p.before_line), now
+        self._replies.sort(key=lambda r: r.t)
+
+    def _pending(self) -> list[_Plan]:
+        return [*self._replies, self._plan] if self._plan is not None else list(self._replies)
 
     def robot_speaking_until(self, t: float) -> None:
         """The robot is talking until world time ``t``: the person will not start talking before."""
@@ -401,7 +438,7 @@ class SimulatedPerson:
 
     def _fire_reply(self, reply: _Plan) -> None:
         if self._robot_talking(reply.t):
-            reply.t = self._after_robot()
+            reply.t, reply.after_line, reply.before_line = self._after_robot(), self._robot_busy_until, reply.t
             self._replies.sort(key=lambda r: r.t)
             return
         self._replies.pop(0)
@@ -417,7 +454,7 @@ class SimulatedPerson:
         t = plan.t
         action = plan.action
         if action in {"ask", "say_pause"} and self._robot_talking(t):
-            plan.t = self._after_robot()
+            plan.t, plan.after_line, plan.before_line = self._after_robot(), self._robot_busy_until, plan.t
             return
         self._plan = None
         if action == "flip_first":
@@ -692,7 +729,8 @@ class SimulatedPerson:
     def _use_help(self, act: RobotAct, now: float, end: float) -> None:
         face = act.face
         cell = act.cell if act.cell is not None and 0 <= act.cell < N_CELLS else None
-        if cell is not None and face is not None and 0 <= face < len(self._faces):
+        if (cell is not None and face is not None and 0 <= face < len(self._faces)
+                and self._board.states[cell] is not CellState.REMOVED):  # a taken pair is not remembered
             self._memory.see(cell, face, now)
         up = self._board.face_up
         forced = None

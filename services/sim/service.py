@@ -46,6 +46,7 @@ class SimService(Service):
         self.occluded: list[int] = []
         self._step_timer: object | None = None
         self._last_truth: str | None = None
+        self._hearing: str | None = None  # the command whose line the person hears now
         self.games = 0
 
     def backends(self) -> dict[str, str]:
@@ -70,6 +71,7 @@ class SimService(Service):
             self.person = SimulatedPerson(self.profile, self.board, random.Random(self.rng.getrandbits(64)),
                                           start_time=self.clock.world_s(), face_names=self.settings.face_names)
             self.playing = True
+            self._hearing = None
             self.occluded = []
             self._publish_board()
             self._schedule()
@@ -81,9 +83,17 @@ class SimService(Service):
 
     @on(topics.ACTUATION_ACTIONS)
     def robot_action(self, st: ActionStatus, env: Envelope) -> None:
-        """The person sees and hears the robot start a behaviour."""
-        if not self.playing or st.status != "started":
+        """The person sees and hears the robot start a behaviour, and stop it if it is cut short."""
+        if not self.playing:
             return
+        if st.status != "started":
+            if st.command_id == self._hearing:
+                self._hearing = None
+                if st.status in ("interrupted", "failed"):  # the robot went silent before the line's end
+                    self.person.robot_stopped(self.clock.world_s())
+                    self._step()
+            return
+        self._hearing = st.command_id
         names = self.settings.face_names
         params = st.params
         cell = st.cell

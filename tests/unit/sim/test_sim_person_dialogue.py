@@ -7,6 +7,8 @@ import pytest
 from common.game import DEFAULT_FACE_NAMES, FlipBack, FlipUp, RemovePair
 from common.sim import RobotAct
 
+QUIET_PLAY = {"idle_prob": 0.0, "break_prob": 0.0, "done_prob": 0.0, "help_question_prob": 0.0,
+              "help_stress_gain": 0.0, "help_stuck_prob": 0.0}
 ASKS = {"help_question_prob": 1.0, "idle_prob": 0.0, "break_prob": 0.0, "done_prob": 0.0}
 
 
@@ -237,3 +239,20 @@ def test_a_robot_that_answers_questions_saves_mismatches(make_person) -> None:
         return total / 30
 
     assert mean_mismatches(True) < mean_mismatches(False) - 1.0
+
+
+def test_being_told_where_a_taken_pair_was_never_makes_the_person_reach_for_it(make_person) -> None:
+    from common.game import CellState
+
+    for seed in range(40):
+        person, board = make_person(seed=seed, **QUIET_PLAY)
+        told = False
+        while not board.is_over:
+            due = person.next_due()
+            assert due is not None
+            acts = person.step(due)  # an illegal move would raise here
+            if not told and any(isinstance(a.move, RemovePair) for a in acts if a.kind == "move"):
+                for c in [i for i, st in enumerate(board.states) if st is CellState.REMOVED][:2]:
+                    person.hear(RobotAct("help.recall", cell=c, face=board.faces[c]), person.clock, 1.0)
+                told = True
+        assert told
