@@ -84,6 +84,7 @@ class RobotBrain:
         self.last_primitive: str | None = None
         self._idle_timer: Any = None
         self._watchdog: Any = None
+        self._orphaned: str | None = None  # a command actuation will never end (it died, or was gone)
         self._second_card: Any = None
         self._settle_timer: Any = None
         self._held = HeldReaction(self.settings.outcome_settle_on_high)
@@ -184,7 +185,10 @@ class RobotBrain:
         if op == "stop":
             if g is None:
                 return GameReply(ok=False, message="no game is running")
+            busy = g.busy
             self._end_game("stopped by request", completed=False)
+            if busy is not None:  # the robot stops talking with the game (and goes back to rest)
+                self.host.publish(topics.DELIB_STOP, StopCommand(reason="the game was stopped", command_id=busy))
             return GameReply(ok=True, game_id=g.game_id, message="stopped")
         if g is not None:
             raise ServeError("busy", f"game {g.game_id} is already running on {self.robot}")
@@ -346,11 +350,33 @@ class RobotBrain:
         g = self.game
         if g is not None and st.status == "started" and st.command_id == g.question:
             g.question_ns = st.t_ns  # the question's audio began: answers come after it
-        if g is None or st.command_id != g.busy or st.status == "started":
+        if g is None or st.command_id != g.busy:
             return
+        if st.status == "started":
+            # Now its real length is known: a long line is not given up while it is being said.
+            self._arm_watchdog(st.command_id, (st.duration_s or 0.0) + self.settings.action_watchdog_s)
+            return
+        if st.status in ("failed", "rejected"):
+            self.host.counters[f"actions_{st.status}"] += 1
+            log.warning("%s: %s %s: %s", self.robot, st.command_id, st.status, st.error or "no reason given")
+            if st.command_id == g.question:
+                g.clarifier.reset()  # not (all) said: there is no question for the person to answer
+                g.question = None
         g.busy = None
+        self._orphaned = None
         self._cancel(("_watchdog",))
         self._after_behaviour()
+
+    def actuation_changed(self, alive: bool) -> None:
+        """Actuation went away or came back: a line it had when it died will never end, so it is
+        given up as soon as there is an actuation to say the next one."""
+        g = self.game
+        if g is None or g.busy is None:
+            return
+        if not alive:
+            self._orphaned = g.busy
+        elif self._orphaned == g.busy:
+            self._action_lost(g.busy, "actuation was restarted")
 
     def _after_behaviour(self) -> None:
         g = self.game
@@ -599,16 +625,23 @@ class RobotBrain:
             command_id=command_id, game_id=g.game_id, behaviour=choice.behaviour, utterance=composed.text,
             emotion=emotion, gesture=composed.gesture, cell=composed.cell, face=composed.face,
             params=composed.params, urgent=urgent))
+        # Sent while actuation is gone, it will never be said: given up when actuation appears.
+        self._orphaned = None if self.host.peers_alive.get(self.host.peer_key("actuation", self.robot)) else command_id
+        self._arm_watchdog(command_id, self.settings.action_watchdog_s)
+
+    def _arm_watchdog(self, command_id: str, world_s: float) -> None:
         self._cancel(("_watchdog",))
-        self._watchdog = self.host.call_later(self.host.clock.wall_delay(self.settings.action_watchdog_s),
+        self._watchdog = self.host.call_later(self.host.clock.wall_delay(world_s),
                                               lambda cid=command_id: self._action_lost(cid))
 
-    def _action_lost(self, command_id: str) -> None:
+    def _action_lost(self, command_id: str, why: str = "no end reported") -> None:
         g = self.game
         if g is not None and g.busy == command_id:
             self.host.counters["actions_lost"] += 1
-            log.warning("%s: no end reported for %s; going on without it", self.robot, command_id)
+            log.warning("%s: %s for %s; going on without it", self.robot, why, command_id)
             g.busy = None
+            self._orphaned = None
+            self._cancel(("_watchdog",))
             self._after_behaviour()
 
 

@@ -106,9 +106,11 @@ class DeliberationService(Service):
         self.store.close()
 
     def on_peer(self, service: str, alive: bool) -> None:
-        """Log what a lost input means for the game."""
+        """Log what a lost input means for the game; tell the robot's brain when actuation comes and goes."""
         if not alive and service in ("vision", "speech", "physio"):
             log.warning("%s: %s is gone; the game goes on without it", self.current_robot, service)
+        if service == "actuation":
+            self._brain().actuation_changed(alive)
 
     # -- what brains use -----------------------------------------------------------------------
     def commit(self, user_id: str, updates: list[Update], counters: dict[str, int], game: dict | None,

@@ -69,8 +69,8 @@ class Host:
         self.rule = self.policy = RulePolicy()
         self.store = Store()
         self.counters: Counter[str] = Counter()
-        self.peers_alive = {"physio@r1": True}
-        self.watches = ("physio",)
+        self.peers_alive = {"physio@r1": True, "actuation@r1": True}
+        self.watches = ("physio", "actuation")
         self.timers: list[Timer] = []
         self.published: list[tuple[str, Any]] = []
 
