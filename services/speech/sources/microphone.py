@@ -4,7 +4,10 @@ Needs Debian ``libportaudio2``. The device is chosen by index or by (part of its
 (``speech.microphone.device``; ``python -m sounddevice`` lists devices). Capture is tried at
 16 kHz and, if the device refuses, at its default rate with resampling. Blocks arrive on
 PortAudio's thread and are only queued there. A device that is missing or fails is reported in
-status and retried every few seconds, so plugging a USB microphone in later works. A stream that
+status and retried every few seconds, so plugging a USB microphone in later works (each retry
+has PortAudio list the devices afresh). Audio is stamped with the wall time of the stream's
+first sample plus the samples counted since; lost samples (an overflow) or a sound card's clock
+drifting by ``RETIME_S`` start a new stream stamped afresh. A stream that
 stops during capture (the device unplugged: PortAudio ends the stream, or simply stops calling
 back) is noticed by a watchdog (the stream's finished callback, ``stream.active`` false, or no
 block for ``STALL_S``), reported, closed and reopened on the same retry schedule.
@@ -33,6 +36,10 @@ WATCH_S = 1.0
 """Seconds between checks that the open stream still delivers audio."""
 STALL_S = 2.0
 """A stream that delivered no block for this long has stopped (blocks come every ``block_s``)."""
+RETIME_S = 0.1
+"""Audio that is this far behind or ahead of the wall clock starts a new stream stamped afresh
+(lost blocks, or a sound card's clock drifting from its nominal rate): well inside the 0.3 s
+margin by which the own-voice gate tells the person from the robot."""
 
 
 def _thread_timer(delay: float, fn: Any) -> threading.Timer:
@@ -54,6 +61,19 @@ def input_devices(sd: Any) -> list[tuple[int, str, float]]:
     """``(index, name, default rate)`` of every device with input channels."""
     return [(i, d["name"], float(d["default_samplerate"])) for i, d in enumerate(sd.query_devices())
             if d.get("max_input_channels", 0) > 0]
+
+
+def refresh_devices(sd: Any) -> None:
+    """Have PortAudio list the devices again: it lists them once, when it is initialised, so a
+    device plugged in later is seen only after this. Call it only with no stream open."""
+    terminate, initialize = getattr(sd, "_terminate", None), getattr(sd, "_initialize", None)
+    if terminate is None or initialize is None:
+        return
+    try:
+        terminate()
+    except Exception:  # noqa: BLE001 - not initialised (a failed earlier attempt): initialise anyway
+        log.debug("microphone: PortAudio terminate failed", exc_info=True)
+    initialize()
 
 
 def find_device(sd: Any, wanted: int | str | None) -> tuple[int | None, str]:
@@ -86,7 +106,7 @@ class MicrophoneSource(AudioSource):
     name = "microphone"
 
     def __init__(self, host: AudioHost, settings: SpeechSettings, seed: int = 0, sd: Any = None,
-                 timer: Any = None, monotonic: Any = None) -> None:
+                 timer: Any = None, monotonic: Any = None, wall_ns: Any = None) -> None:
         """Args:
         host: The recogniser.
         settings: Speech settings (``microphone``).
@@ -95,6 +115,7 @@ class MicrophoneSource(AudioSource):
         timer: Makes a timer, ``timer(delay_s, fn)`` with ``start()`` and ``cancel()``
             (default: a daemon ``threading.Timer``; tests run them by hand).
         monotonic: The clock of the stall check (default ``time.monotonic``).
+        wall_ns: The wall clock audio is stamped with (default ``time.time_ns``).
 
         Raises:
             ConfigError: sounddevice or PortAudio is missing.
@@ -104,6 +125,9 @@ class MicrophoneSource(AudioSource):
         self._sd = sd or load_sounddevice()
         self._timer = timer or _thread_timer
         self._monotonic = monotonic or time.monotonic
+        self._wall_ns = wall_ns or time.time_ns
+        self._frames = 0  # of the current audio stream, at the device's rate
+        self._attempts = 0
         self._stream: Any = None
         self._audio: Stream | None = None
         self._resampler: Resampler | None = None
@@ -118,6 +142,7 @@ class MicrophoneSource(AudioSource):
         self.rate: int | None = None
         self.problem: str | None = None
         self.overflows = 0
+        self.retimed = 0
         self.blocks = 0
         self.lost = 0
 
@@ -152,6 +177,9 @@ class MicrophoneSource(AudioSource):
             self._watch.start()
 
     def _open(self) -> None:
+        self._attempts += 1
+        if self._attempts > 1:  # a retry: the device may have been plugged in since
+            refresh_devices(self._sd)
         index, name = find_device(self._sd, self.mic.device)
         with self._lock:
             self._generation += 1
@@ -176,7 +204,8 @@ class MicrophoneSource(AudioSource):
                 stream.close()
                 return
             self._resampler = Resampler(rate, RATE) if rate != RATE else None
-            self._audio = Stream.new(time.time_ns(), 1.0, f"microphone:{name}", device=name)
+            self._audio = Stream.new(self._wall_ns(), 1.0, f"microphone:{name}", device=name)
+            self._frames = 0
             self._stream = stream
             self._finished = False
             self._last_block = self._monotonic()
@@ -240,6 +269,7 @@ class MicrophoneSource(AudioSource):
         self._schedule_retry()
 
     def _callback(self, indata: np.ndarray, frames: int, time_info: Any, status: Any) -> None:
+        lost = bool(status) and bool(getattr(status, "input_overflow", True))
         if status:
             self.overflows += 1
         x = np.asarray(indata, dtype=np.float32)
@@ -248,8 +278,25 @@ class MicrophoneSource(AudioSource):
             mono = self._resampler.process(mono)
         self.blocks += 1
         self._last_block = self._monotonic()
-        if self._audio is not None:
-            self.host.submit(Chunk(self._audio, mono.copy()))
+        ended = None
+        with self._lock:
+            audio, rate = self._audio, self.rate
+            if audio is None or not rate:
+                return
+            # An utterance's times are its stream's first sample plus the samples counted since:
+            # if samples were lost, or the card's clock runs fast or slow, they would be wrong from
+            # then on, so the stream ends and a new one starts at this block's wall time.
+            now = self._wall_ns()
+            block_ns = int(frames / rate * 1e9)
+            off = now - (audio.origin_wall_ns + int((self._frames + frames) / rate * 1e9))
+            if lost or abs(off) > RETIME_S * 1e9:
+                ended, audio = audio, Stream.new(now - block_ns, 1.0, audio.channel, **audio.meta)
+                self._audio, self._frames = audio, 0
+                self.retimed += 1
+            self._frames += frames
+        if ended is not None:
+            self.host.submit(Chunk(ended, None, end=True))
+        self.host.submit(Chunk(audio, mono.copy()))
 
     def close(self) -> None:
         """Stop capturing."""
@@ -267,5 +314,6 @@ class MicrophoneSource(AudioSource):
         lost = f", lost {self.lost} times" if self.lost else ""
         if self.problem:
             return [f"microphone: {self.problem} (retrying every {RETRY_S:.0f} s{lost})"]
+        retimed = f", re-timed {self.retimed} times" if self.retimed else ""
         return [f"microphone: {self.device_name!r} at {self.rate} Hz, {self.blocks} blocks, "
-                f"{self.overflows} overflows{lost}"]
+                f"{self.overflows} overflows{retimed}{lost}"]

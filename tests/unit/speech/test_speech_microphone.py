@@ -51,17 +51,35 @@ class FakeInputStream:
         if self.finished_callback is not None:
             self.finished_callback()
 
-    def push(self, seconds: float, hz: float = 300.0) -> None:
+    def push(self, seconds: float, hz: float = 300.0, clock_rate: float = 1.0, status: object = None) -> None:
+        """``seconds`` of a tone, block by block, the wall clock moving with it (``clock_rate``
+        wall seconds per audio second: not 1 for a card whose clock drifts); ``status`` goes with
+        the first block (PortAudio's flags for what happened just before it)."""
         n = int(seconds * self.samplerate)
         t = np.arange(n) / self.samplerate
         x = (0.3 * np.sin(2 * np.pi * hz * t)).astype(np.float32)
         for i in range(0, n, self.blocksize):
             block = np.repeat(x[i:i + self.blocksize, None], self.channels, axis=1)
-            self.callback(block, len(block), None, None)
+            self.sd.now_ns += int(len(block) / self.samplerate * clock_rate * 1e9)
+            self.callback(block, len(block), None, status if i == 0 else None)
+
+
+class Status:
+    """sounddevice's CallbackFlags, as far as an input stream sees them."""
+
+    def __init__(self, input_overflow: bool = False) -> None:
+        self.input_overflow = input_overflow
+
+    def __bool__(self) -> bool:
+        return self.input_overflow
 
 
 class FakeSoundDevice:
-    """Two input devices and one output-only device."""
+    """Two input devices and one output-only device, and a wall clock (``now_ns``).
+
+    ``_devices`` is what is plugged in; like PortAudio, :meth:`query_devices` lists what was
+    plugged in when it was last initialised (:meth:`_initialize`).
+    """
 
     def __init__(self, rates: tuple[int, ...] = (16000, 48000), devices: list | None = None) -> None:
         self.rates = rates
@@ -73,9 +91,22 @@ class FakeSoundDevice:
         self.default = type("Default", (), {"device": [0, 1]})()
         self.opened: list[FakeInputStream] = []
         self.start_fails = 0
+        self.now_ns = 1_800_000_000_000_000_000
+        self.inits = 0
+        self._initialize()
+
+    def wall_ns(self) -> int:
+        return self.now_ns
+
+    def _terminate(self) -> None:
+        self._listed = None
+
+    def _initialize(self) -> None:
+        self._listed, self.inits = list(self._devices), self.inits + 1
 
     def query_devices(self, index: int | None = None):  # noqa: ANN201
-        return self._devices if index is None else self._devices[index]
+        assert self._listed is not None, "PortAudio not initialised"
+        return self._listed if index is None else self._listed[index]
 
     def InputStream(self, **kw) -> FakeInputStream:  # noqa: N802 - sounddevice's name
         return FakeInputStream(self, **kw)
@@ -148,7 +179,7 @@ def test_devices_are_found_by_index_or_by_part_of_their_name() -> None:
 
 def test_capture_at_16_khz_is_queued_as_real_time_mono_chunks() -> None:
     sd, host = FakeSoundDevice(), Host()
-    src = MicrophoneSource(host, settings(device="ReSpeaker"), sd=sd)
+    src = MicrophoneSource(host, settings(device="ReSpeaker"), sd=sd, wall_ns=sd.wall_ns)
     src.start()
     stream = sd.opened[0]
     assert (stream.samplerate, stream.started, stream.blocksize) == (16000, True, 480)
@@ -164,7 +195,7 @@ def test_capture_at_16_khz_is_queued_as_real_time_mono_chunks() -> None:
 
 def test_a_device_that_refuses_16_khz_is_captured_at_its_rate_and_resampled() -> None:
     sd, host = FakeSoundDevice(rates=(48000,)), Host()
-    src = MicrophoneSource(host, settings(), sd=sd)
+    src = MicrophoneSource(host, settings(), sd=sd, wall_ns=sd.wall_ns)
     src.start()
     assert sd.opened[0].samplerate == 48000
     sd.opened[0].push(1.0, hz=300)
@@ -214,7 +245,7 @@ def _source(sd: FakeSoundDevice, host: Host) -> tuple[MicrophoneSource, Timers]:
     from services.speech.sources import microphone as m
 
     timers = Timers()
-    src = MicrophoneSource(host, settings(), sd=sd, timer=timers, monotonic=timers.monotonic)
+    src = MicrophoneSource(host, settings(), sd=sd, timer=timers, monotonic=timers.monotonic, wall_ns=sd.wall_ns)
     assert (m.RETRY_S, m.WATCH_S, m.STALL_S) == (5.0, 1.0, 2.0)
     return src, timers
 
@@ -286,3 +317,64 @@ def test_a_stream_that_fails_to_start_is_closed_before_the_retry() -> None:
     assert len(sd.opened) == 2 and sd.opened[1].started and not sd.opened[1].closed and src.problem is None
     src.close()
     assert all(s.closed for s in sd.opened)
+
+
+def test_a_microphone_plugged_in_after_the_start_is_found_on_a_retry() -> None:
+    sd, host = FakeSoundDevice(devices=[]), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    assert "no audio input device" in src.notes()[0]
+    sd._devices = [{"name": "USB PnP Sound Device", "max_input_channels": 1, "default_samplerate": 48000.0}]
+    timers.run(5.0)  # PortAudio still lists what it saw at start unless it is asked again
+    assert sd.opened and sd.opened[-1].started and src.problem is None
+    assert "USB PnP" in src.notes()[0]
+    src.close()
+
+
+def _wall_s(chunk: Chunk, offset_samples: int = 0) -> float:
+    return chunk.stream.wall_ns(offset_samples / RATE) / 1e9
+
+
+def test_lost_audio_does_not_shift_what_comes_after_it() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    stream = sd.opened[0]
+    stream.push(1.0)
+    sd.now_ns += 500_000_000  # half a second of audio dropped by PortAudio...
+    before = sd.now_ns
+    stream.push(0.3, status=Status(input_overflow=True))  # ...and said with the next block
+    first, *later = [c for c in host.chunks if c.samples is not None]
+    after = [c for c in host.chunks if c.samples is not None and c.stream is not first.stream]
+    assert after, "the audio after the gap is in a stream of its own"
+    assert abs(_wall_s(after[0]) - before / 1e9) < 0.05  # stamped with when it was heard
+    ends = [c for c in host.chunks if c.end]
+    assert [c.stream for c in ends] == [first.stream]  # the stream before the gap is ended
+    assert src.overflows == 1 and src.retimed == 1 and "re-timed 1 times" in src.notes()[0]
+    assert after[0].stream.channel == first.stream.channel  # the same microphone: what the recogniser learnt of it is kept
+    src.close()
+
+
+def test_a_sound_card_whose_clock_drifts_is_re_timed_before_the_drift_matters() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    start = sd.now_ns
+    sd.opened[0].push(300.0, clock_rate=1.001)  # 1,000 ppm: 0.3 s behind after 5 minutes
+    audio = [c for c in host.chunks if c.samples is not None]
+    last = audio[-1].stream
+    said = sum(len(c.samples) for c in audio if c.stream is last)  # where the stream's audio ends
+    assert abs(last.wall_ns(said / RATE) / 1e9 - sd.now_ns / 1e9) <= 0.1 + 1e-3
+    assert src.retimed == 2  # at 0.1 s behind, at 100 s and at 200 s
+    assert audio[0].stream.origin_wall_ns == start
+    src.close()
+
+
+def test_a_steady_card_is_never_re_timed() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    sd.opened[0].push(60.0)
+    assert src.retimed == 0
+    assert len({c.stream.id for c in host.chunks}) == 1
+    src.close()
