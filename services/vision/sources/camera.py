@@ -5,20 +5,34 @@ with ``CAP_V4L2`` (by index or by path such as ``/dev/video0``). A missing or lo
 not an error that stops the service: the reader thread reports why in ``problem`` and tries
 again every ``reopen_s`` seconds: after a failed open, and after a camera that opened (or had been
 delivering) fails to read a frame, whether ``read()`` returns nothing or the driver raises.
+
+A camera that simply stops delivering (a stalled USB camera: OpenCV's ``read()`` blocks) is
+reported once no frame has come for ``STALL_S`` seconds (plus two frame periods). OpenCV's V4L2
+backend waits ``OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT`` seconds for a frame before ``read()`` fails
+(10 by default); we set 2 unless the environment sets it, so a stalled camera is reopened in
+seconds. A driver wedged inside ``read()`` for good cannot be interrupted: it stays reported,
+and ``close()`` says the reader did not stop.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
-import cv2
+# Read by OpenCV when it opens a V4L2 device; an operator's own value is kept.
+os.environ.setdefault("OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT", "2")
+
+import cv2  # noqa: E402
 
 from services.vision.sources.base import Frame, SourceContext
 
 log = logging.getLogger(__name__)
+STALL_S = 2.0
+"""Seconds without a frame (plus two frame periods) after which a camera counts as stalled."""
 
 
 def open_camera(device: int | str, width: int, height: int, fps: float, fourcc: str | None) -> cv2.VideoCapture:
@@ -46,11 +60,15 @@ def open_camera(device: int | str, width: int, height: int, fps: float, fourcc: 
 class CameraSource:
     """A webcam (see the module docstring)."""
 
-    def __init__(self, ctx: SourceContext) -> None:
+    def __init__(self, ctx: SourceContext, monotonic: Callable[[], float] = time.monotonic) -> None:
         """Args:
         ctx: The service's context; ``ctx.settings.camera`` says which device and format.
+        monotonic: The clock frames are aged by (tests move it by hand).
         """
         self.s = ctx.settings.camera
+        self._monotonic = monotonic
+        self._since = monotonic()  # the last frame, or when the camera last opened
+        self._capturing = False  # a device is open and being read
         self.max_fps: float | None = self.s.fps
         self.problem: str | None = "the camera has not been opened yet"
         self._lock = threading.Lock()
@@ -102,6 +120,8 @@ class CameraSource:
                 if cap is None:
                     self._stop.wait(self.s.reopen_s)
                     continue
+                with self._lock:
+                    self._since, self._capturing = self._monotonic(), True
             try:
                 ok, img = cap.read()
                 why = "the camera stopped delivering frames (unplugged, or no signal?)"
@@ -109,6 +129,8 @@ class CameraSource:
                 ok, img = False, None
                 why = f"reading the camera failed ({type(exc).__name__}: {_brief(exc)})"
             if not ok or img is None:
+                with self._lock:
+                    self._capturing = False
                 _release(cap)
                 cap = None
                 self.failures += 1
@@ -118,14 +140,21 @@ class CameraSource:
             self._set_problem(None)
             with self._lock:
                 self.frames += 1
+                self._since = self._monotonic()
                 self._latest = Frame(img, time.time_ns(), self.frames)
         if cap is not None:
             _release(cap)
 
     def read(self) -> Frame | None:
-        """The newest frame, if it has not been returned before."""
+        """The newest frame, if it has not been returned before (and a stalled camera reported)."""
         with self._lock:
             f = self._latest
+            quiet = self._monotonic() - self._since
+            stalled = self._capturing and quiet > STALL_S + 2.0 / self.s.fps
+        if stalled and not (self.problem or "").startswith("no frame from the camera"):
+            limit = os.environ.get("OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT", "10")
+            self._set_problem(f"no frame from the camera for {quiet:.1f} s (stalled?); reopened once OpenCV "
+                              f"gives up waiting for one (OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT={limit} s)")
         if f is None or f.index == self._returned:
             return None
         self._returned = f.index
@@ -136,6 +165,9 @@ class CameraSource:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
+            if self._thread.is_alive():
+                log.error("camera %s: the reader is stuck in the driver and did not stop; the device may "
+                          "stay busy until this process ends", self.s.device)
 
 
 def _brief(exc: BaseException) -> str:

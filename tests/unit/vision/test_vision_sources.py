@@ -141,3 +141,75 @@ def test_the_renderer_films_the_worlds_board_with_the_hand_of_a_move(default_dec
     moving = src.read()
     assert len(moving.truth.hands) == 1 and moving.truth.states[0] == "face_up"
     assert moving.truth.faces[0] == "apple"
+
+
+class _StallingCamera:
+    """A V4L2 capture that delivers ``frames`` frames, then blocks in ``read()`` until ``go``."""
+
+    def __init__(self, frames: int, go: threading.Event) -> None:
+        self.left, self.go, self.released = frames, go, False
+
+    def isOpened(self) -> bool:  # noqa: N802 - OpenCV's name
+        return True
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        if self.left > 0:
+            self.left -= 1
+            return True, np.zeros((48, 64, 3), np.uint8)
+        self.go.wait(10)  # bounded: the test releases it
+        return False, None  # what OpenCV returns once its select times out
+
+    def release(self) -> None:
+        self.released = True
+
+
+def _until(pred, what: str, timeout: float = 5.0) -> None:
+    deadline, pause = time.monotonic() + timeout, threading.Event()
+    while not pred():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        pause.wait(0.005)  # another thread's progress, with a bounded deadline
+
+
+def test_a_camera_that_stops_delivering_without_an_error_is_reported_as_stalled(monkeypatch) -> None:
+    import services.vision.sources.camera as camera
+
+    go, now = threading.Event(), [1000.0]
+    caps = [_StallingCamera(3, go), _StallingCamera(1, go)]
+    monkeypatch.setattr(camera, "open_camera", lambda *a: caps.pop(0) if caps else _StallingCamera(0, go))
+    src = CameraSource(SourceContext(VisionSettings(camera=CameraSettings(device="/dev/video0", reopen_s=0.01))),
+                       monotonic=lambda: now[0])
+    src.open()
+    try:
+        _until(lambda: src.frames == 3, "three frames")
+        assert src.read() is not None and src.problem is None
+        now[0] += 1.0  # a second without a frame is not a stall yet
+        src.read()
+        assert src.problem is None
+        now[0] += 4.0
+        src.read()
+        assert src.problem is not None and "no frame from the camera for 5.0 s" in src.problem
+        assert "OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT=" in src.problem
+        go.set()  # OpenCV's select times out: read() fails, the camera is reopened and delivers again
+        _until(lambda: src.frames == 4, "the reopened camera's frame")
+        assert src.problem is None or "stopped delivering" in src.problem
+    finally:
+        go.set()
+        src.close()
+
+
+def test_a_camera_never_opened_is_not_called_stalled(tmp_path: Path) -> None:
+    now = [0.0]
+    src = CameraSource(SourceContext(VisionSettings(camera=CameraSettings(device=str(tmp_path / "video9")))),
+                       monotonic=lambda: now[0])
+    now[0] += 60.0
+    src.read()
+    assert src.problem == "the camera has not been opened yet"
+
+
+def test_opencv_gives_up_on_a_silent_camera_in_seconds_not_ten() -> None:
+    import os
+
+    import services.vision.sources.camera  # noqa: F401 - sets the default at import
+
+    assert os.environ["OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT"].isdigit()
+    assert int(os.environ["OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT"]) <= 10
