@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from common.config import Section, ServiceConfig
 from common.game import DEFAULT_FACE_NAMES
@@ -61,14 +61,28 @@ class MicrophoneSettings(Section):
             ``python -m sounddevice`` lists them.
         samplerate: Capture rate; None tries 16 kHz, then the device's default rate
             (resampled to 16 kHz).
-        channels: Channels captured (averaged to mono).
+        channels: Channels captured.
+        use_channels: Which captured channels (0-based) are averaged into the mono signal the
+            recogniser hears; None: all of them. A ReSpeaker 4-Mic Array opened with 6 channels
+            gives its processed (beamformed) signal on channel 0, the four raw microphones on
+            1-4 and the loudspeaker's playback reference on 5, which must not be mixed in
+            (``use_channels: [0]``).
         block_s: Audio per callback.
     """
 
     device: int | str | None = None
     samplerate: int | None = Field(default=None, ge=8000, le=192000)
     channels: int = Field(default=1, ge=1, le=8)
+    use_channels: list[int] | None = Field(default=None, min_length=1, max_length=8)
     block_s: float = Field(default=0.03, ge=0.01, le=0.5)
+
+    @model_validator(mode="after")
+    def _channels_exist(self) -> MicrophoneSettings:
+        bad = [c for c in self.use_channels or [] if not 0 <= c < self.channels]
+        if bad:
+            raise ValueError(f"use_channels {bad} not among the {self.channels} captured channel(s) "
+                             f"(0-{self.channels - 1})")
+        return self
 
 
 class WavSettings(Section):

@@ -273,6 +273,8 @@ class MicrophoneSource(AudioSource):
         if status:
             self.overflows += 1
         x = np.asarray(indata, dtype=np.float32)
+        if x.ndim == 2 and self.mic.use_channels is not None:
+            x = x[:, self.mic.use_channels]
         mono = x.mean(axis=1) if x.ndim == 2 else x
         if self._resampler is not None:
             mono = self._resampler.process(mono)

@@ -378,3 +378,24 @@ def test_a_steady_card_is_never_re_timed() -> None:
     assert src.retimed == 0
     assert len({c.stream.id for c in host.chunks}) == 1
     src.close()
+
+
+def test_only_the_chosen_channels_make_the_signal_so_a_playback_reference_is_left_out() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src = MicrophoneSource(host, settings(device="ReSpeaker", channels=6, use_channels=[0]), sd=sd,
+                           wall_ns=sd.wall_ns)
+    src.start()
+    stream = sd.opened[0]
+    block = np.zeros((stream.blocksize, 6), np.float32)
+    block[:, 0] = 0.25  # the processed signal
+    block[:, 5] = 1.0  # the robot's own voice, fed back as the playback reference
+    sd.now_ns += int(stream.blocksize / stream.samplerate * 1e9)
+    stream.callback(block, stream.blocksize, None, None)
+    src.close()
+    (chunk,) = [c for c in host.chunks if c.samples is not None]
+    assert np.allclose(chunk.samples, 0.25)
+
+
+def test_a_channel_that_is_not_captured_is_refused_with_the_ones_that_are() -> None:
+    with pytest.raises(ValueError, match=r"use_channels \[6\] not among the 6 captured channel\(s\) \(0-5\)"):
+        MicrophoneSettings(channels=6, use_channels=[0, 6])
