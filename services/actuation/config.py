@@ -57,8 +57,9 @@ class VoiceLimits(Section):
         max_volume: Loudest amplitude (espeak-ng units, 100 = its default loudness).
         max_speech_s: Longest utterance in seconds of audio; longer speech is cut here (it
             matches deliberation's default action watchdog, 30 world seconds).
-        synth_timeout_s: Wall seconds synthesis may take before the behaviour fails (a hung
-            synthesiser must not hold the robot).
+        synth_timeout_s: Wall seconds the synthesiser may go without handing over audio,
+            before the line has started, until the behaviour fails (a hung synthesiser must not
+            hold the robot; a slow one still streaming is not cut off).
     """
 
     min_rate: int = Field(default=90, ge=40, le=600)

@@ -212,6 +212,12 @@ class ActuationService(Service):
         if alive:
             if self.orphaned:
                 log.info("deliberation is back")
+                # Back before the pause line began: it is not said (it would announce a break
+                # that is not happening); one being said is finished.
+                waiting = [c for c in self.queue if c.behaviour == "safety.pause"]
+                for c in waiting:
+                    self.queue.remove(c)
+                    self._report(c, "interrupted", error="deliberation is back")
             self.orphaned = False
             return
         if self.orphaned or (self.game_id is None and self.current is None and not self.queue):
@@ -285,9 +291,19 @@ class ActuationService(Service):
         run.synth_timer = self.call_later(s.limits.synth_timeout_s, lambda: self._synth_timeout(run))
 
     def _synth_timeout(self, run: _Running) -> None:
-        if self.current is run and run.start_ns is None:
-            self.counters["speech.timeouts"] += 1
-            self._finish("failed", error=f"speech: synthesis took over {self.settings.limits.synth_timeout_s:g} s")
+        if self.current is not run or run.start_ns is not None:
+            return
+        limit = self.settings.limits.synth_timeout_s
+        last = run.job.progressed if run.job is not None else None
+        quiet = time.monotonic() - last if last is not None else None
+        if quiet is not None and quiet < limit:
+            # Still streaming (a slow engine on a long line, its audio already playing): only an
+            # engine that hands over nothing for the whole limit is given up on.
+            run.synth_timer = self.call_later(limit - quiet, lambda: self._synth_timeout(run))
+            return
+        self.counters["speech.timeouts"] += 1
+        why = "synthesis took over" if last is None else "the synthesiser gave no audio for"
+        self._finish("failed", error=f"speech: {why} {limit:g} s")
 
     def _spoken(self, job: SpeechJob, res: SpeechResult) -> None:
         run = self.current

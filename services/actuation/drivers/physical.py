@@ -143,8 +143,19 @@ class PhysicalDriver(ABC):
         planned = self.plan(act)
         start = dict(self.pose)
         points, clipped = self.clip(planned)
-        self._motion = _Motion(self.now(), start, points)
-        self.send_trajectory(points)
+        began = self.now()
+        try:
+            self.send_trajectory(points)
+        except Exception:
+            # The controller may have taken none of it, or some: hold where the robot is, and
+            # plan the next gesture from the pose it had (never from one it never reached).
+            self._motion = None
+            try:
+                self.stop_motion()
+            except Exception:  # noqa: BLE001 - the send's error is the one to report
+                log.exception("stopping the robot after a failed send failed too")
+            raise
+        self._motion = _Motion(began, start, points)
         sent = Sent({"expression": act.emotion, "gesture": act.gesture, "gesture_s": act.gesture_s,
                      "trajectory": [p.as_data() for p in points]}, clipped)
         self.history.append(sent)

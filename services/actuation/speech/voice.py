@@ -69,6 +69,8 @@ class SpeechJob:
     params: VoiceParams
     on_done: Callable[[SpeechJob, SpeechResult], None]
     cancelled: threading.Event = field(default_factory=threading.Event)
+    progressed: float | None = None
+    """``time.monotonic()`` when the synthesiser last handed over audio (None: not yet)."""
 
 
 class Voice:
@@ -164,6 +166,7 @@ class Voice:
                     chunk = chunk[: limit - res.samples]
                     res.cut_at_s = self._max_s
                 if len(chunk):
+                    job.progressed = time.monotonic()
                     self.sink.write(chunk)
                     if res.first_sample_ns is None:
                         res.first_sample_ns = time.time_ns()
@@ -179,6 +182,8 @@ class Voice:
                     break
             if job.cancelled.is_set():
                 res.cancelled = True
+            elif res.samples == 0:
+                raise SpeechError("the synthesiser produced no audio for the line")
         except SpeechError as exc:
             res.error = str(exc)
         except Exception as exc:  # noqa: BLE001 - a fault fails this utterance, not the voice

@@ -163,3 +163,25 @@ def test_after_a_halt_the_body_returns_to_rest_when_the_next_behaviour_ends(tmp_
     d.rest()  # its end: the arm comes down
     clock[0] += 10.0
     assert d._pose_now()["right_shoulder"] == s.physical.joints["right_shoulder"].rest
+
+
+def test_a_gesture_the_controller_refused_leaves_no_phantom_pose_to_plan_the_next_from(tmp_path) -> None:
+    d = driver(tmp_path, joints={"arm": JointLimit(min=0, max=180, max_speed=90)},
+               poses={"wave": [{"t": 0.5, "arm": 45}, {"t": 1.0, "arm": 0}]}, expressions={})
+    clock = [0.0]
+    d.now = lambda: clock[0]
+    real_send, stops = d.send_trajectory, []
+    d.stop_motion = lambda: stops.append(clock[0])  # type: ignore[method-assign]
+
+    def refuse(points):  # noqa: ANN001, ANN202
+        raise ConnectionError("controller: trajectory rejected")
+
+    d.send_trajectory = refuse  # type: ignore[method-assign]
+    with pytest.raises(ConnectionError):
+        d.perform(act("wave"))
+    assert stops == [0.0]  # held where it is
+    d.send_trajectory = real_send  # type: ignore[method-assign]
+    clock[0] = 0.4
+    d.perform(act("wave"))
+    first = d.sent_trajectories[-1][0]
+    assert first.joints["arm"] / first.t <= 90 + 1e-6  # from rest, within the arm's top speed

@@ -62,3 +62,18 @@ def test_a_stop_during_the_pause_line_silences_it(rig_factory) -> None:
     rig.pump_until(lambda: rig.status("actuation-pause-1", "started"))
     rig.stop("operator")
     assert rig.statuses("actuation-pause-1") == ["started", "interrupted"] and rig.idle()
+
+
+def test_deliberation_back_before_the_pause_line_began_means_it_is_never_said(rig_factory) -> None:
+    rig = rig_factory(time_scale=100)
+    rig.game("started")
+    rig.send(cmd("a", LONG))
+    rig.pump_until(lambda: rig.status("a", "started"))
+    rig.svc.on_peer("deliberation", False)  # gone while "a" is being said: the pause line waits behind it
+    rig.svc.on_peer("deliberation", True)  # and back before "a" ends
+    rig.send(cmd("b", "Now, where were we?"))
+    rig.pump_until(lambda: rig.ended("b"))
+    said = [a.command_id for a in rig.actions() if a.status == "started"]
+    assert said == ["a", "b"]  # no "let's take a short break" between them
+    assert rig.statuses("actuation-pause-1") == ["interrupted"]
+    assert rig.status("actuation-pause-1", "interrupted").error == "deliberation is back"
