@@ -28,12 +28,14 @@ file; :meth:`UserStore.open` does the same for the database file and any directo
 
 Damage is found on open, not in the middle of a game: a file that is not SQLite, is another
 program's SQLite file, has a newer schema, is shorter than its header says (SQLite would read
-the missing tail as zeros), or fails ``PRAGMA quick_check`` raises :class:`StoreError` naming
-the file and the problem; nothing is written to a refused file. An empty (0-byte) file is a new
+the missing tail as zeros), fails ``PRAGMA quick_check`` (run before any migration), or can
+only be read (SQLite opens a file it may not write read-only, silently; a rolled-back write
+probes it) raises :class:`StoreError` naming the file and the problem; nothing is written to a
+refused file. An empty (0-byte) file is a new
 store, as in SQLite: it is what a kill between creating the file and the first migration leaves.
 
-One writer: the writer holds an advisory ``flock`` on ``<file>.lock`` for as long as it is
-open, so a second writer (a second deliberation service on the same data directory) is refused
+One writer: the writer holds an advisory ``flock`` on ``<file>.lock`` (named after the file
+with symlinks resolved, so every path to it meets the same lock) for as long as it is open, so a second writer (a second deliberation service on the same data directory) is refused
 with :class:`StoreError` instead of silently diverging from the first one's in-memory values.
 The kernel releases the lock when the process dies, so no stale lock survives a SIGKILL.
 Any number of read-only stores (``UserStore(path, readonly=True)``, e.g. an export tool) may
@@ -303,9 +305,11 @@ def _game_json(robot: Any, state: Any) -> str:
     if not isinstance(state, dict):
         raise TypeError(f"the game of robot {robot!r} must be a dict, not {type(state).__name__}")
     try:
-        return json.dumps(state, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
-    except (TypeError, ValueError) as exc:
+        text = json.dumps(state, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+        text.encode("utf-8")  # a lone surrogate would only fail inside the transaction
+    except (TypeError, ValueError) as exc:  # UnicodeEncodeError is a ValueError
         raise ValueError(f"the game of robot {robot!r} is not JSON-serialisable: {exc}") from exc
+    return text
 
 
 # -- the store -----------------------------------------------------------------------------------
@@ -369,6 +373,10 @@ class UserStore:
                 self._check_not_truncated()
                 self._conn = self._connect()
                 version = self._identify()
+                if self._check:  # before anything is written: a damaged file is left as it was
+                    self._quick_check()
+                if not self.readonly:
+                    self._check_writable(version)
                 self._configure()
                 for step in range(version, SCHEMA_VERSION):
                     self._migrate_step(step)
@@ -378,8 +386,6 @@ class UserStore:
                     # the first updates could lose the new file's directory entry.
                     for directory in {self.path.parent, *(d.parent for d in created)}:
                         _fsync_directory(directory)
-                if self._check:
-                    self._quick_check()
             except OSError as exc:
                 self._close_quietly()
                 raise StoreError(f"{self.path}: cannot open: {exc}") from exc
@@ -422,7 +428,10 @@ class UserStore:
 
     @property
     def _lock_path(self) -> Path:
-        return self.path.with_name(self.path.name + ".lock")
+        # Named after the file itself, however it is reached: a symlink to the same database
+        # must meet the same lock.
+        real = self.path.resolve()
+        return real.with_name(real.name + ".lock")
 
     def _take_writer_lock(self) -> None:
         if fcntl is None:  # pragma: no cover
@@ -572,6 +581,20 @@ class UserStore:
                 raise
         except sqlite3.DatabaseError as exc:
             raise self._failure(f"migration from schema version {step} to {step + 1}", exc) from exc
+
+    def _check_writable(self, version: int) -> None:
+        """Refuses a file SQLite can only read (no write permission, a read-only file system): it
+        opens such a file read-only without a word, and the first update of a game would fail.
+        The probe rewrites the schema version it has, in a transaction that is rolled back."""
+        conn = self._db
+        try:
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                conn.execute(f"PRAGMA user_version = {int(version)}")
+            finally:
+                conn.execute("ROLLBACK")
+        except sqlite3.DatabaseError as exc:
+            raise self._failure("open for writing", exc) from exc
 
     def _quick_check(self) -> None:
         try:

@@ -148,3 +148,53 @@ def test_a_person_whose_stored_game_is_unreadable_can_still_be_exported(tmp_path
         doc = store.export("u0")
     assert len(doc["entries"]) == 60  # the learned values are what matters, and they are all there
     assert "not JSON" in doc["active_games"]["r0"]["unreadable"]
+
+
+def test_a_damaged_file_of_an_older_schema_is_refused_before_it_is_migrated(tmp_path: Path) -> None:
+    from tests.unit.store.test_store_migrations import make_v1
+
+    path = tmp_path / "old.db"
+    make_v1(path)
+    conn = sqlite3.connect(path)
+    conn.executemany("INSERT INTO entries VALUES (1, 'v', 'n', ?, '', 1.0)", [(f"[{i}]",) for i in range(3000)])
+    conn.commit()
+    pages, page_size = (conn.execute(f"PRAGMA {p}").fetchone()[0] for p in ("page_count", "page_size"))
+    conn.close()
+    with open(path, "r+b") as handle:  # garbage in a page of the entries' tree, not the schema's
+        handle.seek((pages // 2) * page_size + 8)
+        handle.write(b"\xff" * 192)
+    before = path.read_bytes()
+    refused(path, "damaged")
+    assert path.read_bytes() == before  # not switched to WAL, not migrated: left for recovery
+    assert not path.with_name(path.name + "-wal").exists()
+
+
+def test_a_file_sqlite_can_only_read_is_refused_on_open_not_at_the_first_update(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = filled(tmp_path / "users.db", users=2)
+    # What SQLite does, without a word, with a file the process may not write (its mode, its
+    # owner, a read-only file system): it opens it read-only. (Root writes any file, so the
+    # test opens it read-only the way SQLite would.)
+    uri = f"{path.resolve().as_uri()}?mode=ro"
+    monkeypatch.setattr(UserStore, "_connect", lambda self: sqlite3.connect(
+        uri, uri=True, isolation_level=None, check_same_thread=False))
+    refused(path, "not writable")
+    monkeypatch.undo()
+    with UserStore(path) as store:  # nothing was changed by the refused open
+        assert store.load("u1") is not None
+
+
+def test_the_same_file_through_a_symlink_meets_the_same_writer_lock(tmp_path: Path) -> None:
+    real = tmp_path / "users.db"
+    link = tmp_path / "alias.db"
+    with UserStore(real) as first:
+        link.symlink_to(real)
+        refused(link, "locked by another writer")
+        first.commit_update("alice", [])
+
+
+def test_a_game_that_cannot_be_stored_is_refused_before_the_transaction(tmp_path: Path) -> None:
+    with UserStore(tmp_path / "users.db") as store:
+        with pytest.raises(ValueError, match="not JSON-serialisable"):
+            store.commit_update("alice", [], game=("r1", {"said": "\ud800"}))  # a lone surrogate
+        assert store.commit_update("alice", []) == 1  # the store goes on
