@@ -249,7 +249,13 @@ class ZenohBus:
 
     # -- lifecycle ---------------------------------------------------------------------------
     def open(self) -> ZenohBus:
-        """Open the session (peers retry unreachable endpoints in the background)."""
+        """Open the session (peers retry unreachable endpoints in the background).
+
+        Raises:
+            ConfigError: A certificate or key file it is configured with cannot be read.
+            zenoh.ZError: Zenoh could not open the session (a client that found no router).
+        """
+        self.settings.check_files()
         self.session = zenoh.open(self.settings.to_zenoh())
         return self
 

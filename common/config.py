@@ -120,6 +120,24 @@ class ZenohSettings(Section):
             cfg.insert_json5(key, json.dumps(value))
         return cfg
 
+    def check_files(self) -> None:
+        """Raise :class:`ConfigError` naming the first certificate or key file that cannot be
+        read; call it before opening the session."""
+        for key, value in self.extra.items():
+            if key.startswith("transport/link/tls/") and key.endswith(("_certificate", "_private_key")):
+                _readable(Path(str(value)), key)
+
+
+def _readable(path: Path, what: str) -> None:
+    """Raise :class:`ConfigError` naming ``path`` if it cannot be read (Zenoh's own error names
+    neither the file nor which one: "No such file or directory (os error 2)")."""
+    try:
+        with open(path, "rb") as handle:
+            handle.read(1)
+    except OSError as exc:
+        raise ConfigError(f"{what}: cannot read {path}: {exc.strerror} (make certificates with brian certs and "
+                          "copy this host's files; see docs/deployment.md)") from None
+
 
 class TlsSettings(Section):
     """TLS (mutual by default) for every Zenoh link; the files ``brian certs`` makes.

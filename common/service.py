@@ -519,6 +519,9 @@ def run_service(cls: type[Service], profile: str | None = None, config_path: str
     )
     try:
         return cls(config).run()
+    except ConfigError as exc:  # found as the session opens: a certificate file it cannot read
+        logging.getLogger(__name__).error("%s: %s", cls.name, exc)
+        return 2
     except zenoh.ZError as exc:
         # Most often a client that found no router within connect/timeout_ms: one line, not a
         # traceback, then exit 1 for the supervisor (or systemd) to try again.

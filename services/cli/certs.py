@@ -32,6 +32,7 @@ MAX_DAYS = 36500
 # The name is both a file name in the output folder and the certificate's common name (at most
 # 64 characters), so no path separators, dots or empty names.
 _CERT_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
+_HOST_NAME = re.compile(r"^(?=.{1,253}$)([A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*\.?$")
 
 
 def check_names(names: Iterable[str]) -> list[str]:
@@ -63,16 +64,19 @@ def _san(names: Iterable[str]):
     from cryptography import x509
 
     out = []
-    for n in names:
+    for raw in names:
+        n = raw.strip()  # "192.168.1.20, edge.local": a space would become part of the name
         if not n:
             raise ValueError("an empty host name among the subject alternative names")
         try:
             out.append(x509.IPAddress(ipaddress.ip_address(n)))
+            continue
         except ValueError:
-            try:
-                out.append(x509.DNSName(n))
-            except ValueError as exc:
-                raise ValueError(f"subject alternative name {n!r}: {exc}") from None
+            pass
+        if not _HOST_NAME.match(n):
+            raise ValueError(f"subject alternative name {n!r} is neither an IP address nor a host name "
+                             f"(letters, digits, '-' and dots, like edge.local)")
+        out.append(x509.DNSName(n))
     return x509.SubjectAlternativeName(out)
 
 
@@ -148,7 +152,8 @@ def make_certs(out: Path, names: Iterable[str] = DEFAULT_NAMES, sans: Iterable[s
             .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)]))
             .issuer_name(ca_cert.subject).public_key(key.public_key())
             .serial_number(x509.random_serial_number())
-            .not_valid_before(now).not_valid_after(now + dt.timedelta(days=days))
+            # Never past the CA's own end: a certificate outliving its CA fails to verify then.
+            .not_valid_before(now).not_valid_after(min(now + dt.timedelta(days=days), ca_cert.not_valid_after_utc))
             .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
             .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=False, crl_sign=False,
                                          content_commitment=False, key_encipherment=False,

@@ -67,6 +67,12 @@ def _cert_checks(cfg: ServiceConfig, names: list[str], dial_hosts: list[str]) ->
     except (OSError, ValueError) as exc:
         return [Check("tls ca", "fail", f"cannot read the CA certificate {tls.ca}: {exc}")]
     now = dt.datetime.now(dt.timezone.utc)
+    ca_end = ca.not_valid_after_utc
+    if ca_end < now:
+        out.append(Check("tls ca", "fail", f"the CA {tls.ca} expired on {ca_end:%Y-%m-%d}: every certificate it "
+                                           "signed is refused (make a new CA and certificates with brian certs)"))
+    else:
+        out.append(Check("tls ca", "ok", f"{tls.ca}: valid until {ca_end:%Y-%m-%d}"))
     for name in names:
         _, cert_path, key_path = tls.files(name)
         try:
@@ -86,6 +92,8 @@ def _cert_checks(cfg: ServiceConfig, names: list[str], dial_hosts: list[str]) ->
             cert.verify_directly_issued_by(ca)
         except (ValueError, TypeError, Exception):  # noqa: BLE001 - any failure means "not ours"
             problems.append(f"it is not signed by the CA in {tls.ca} (the other side will refuse it)")
+        # A chain is valid only while its CA is: the earlier of the two ends is the one that counts.
+        until = min(cert.not_valid_after_utc, ca_end)
         if cert.not_valid_after_utc < now:
             problems.append(f"it expired on {cert.not_valid_after_utc:%Y-%m-%d}")
         elif cert.not_valid_before_utc > now:
@@ -105,8 +113,8 @@ def _cert_checks(cfg: ServiceConfig, names: list[str], dial_hosts: list[str]) ->
                     problems.append(f"clients dial {h} but the certificate only names {sorted(names_in)} "
                                     f"(remake it with brian certs --san {h})")
         out.append(Check(f"tls {name}", "fail" if problems else "ok",
-                         "; ".join(problems) or f"{cert_path}: CN={name}, valid until "
-                                                f"{cert.not_valid_after_utc:%Y-%m-%d}"))
+                         "; ".join(problems) or f"{cert_path}: CN={name}, valid until {until:%Y-%m-%d}"
+                                                + (" (when the CA expires)" if until < cert.not_valid_after_utc else "")))
     return out
 
 
@@ -201,6 +209,8 @@ def diagnose(cfg: ServiceConfig, timeout: float = 2.0, services: list[str] | Non
                     except QueryError as exc:
                         row.update(state=f"no status ({exc.code})")
                     alive.append(row)
+        except ConfigError as exc:  # this host's certificate files (already reported above)
+            checks.append(Check("zenoh session", "fail", str(exc)))
         except zenoh.ZError as exc:
             checks.append(Check("zenoh session", "fail", _zenoh_words(exc, net.tls is not None)))
     return {"checks": [asdict(c) for c in checks], "alive": alive, "connect": connect_lists}

@@ -17,7 +17,7 @@ from rich.table import Table
 from common.config import ConfigError, ServiceConfig, load_config
 from common.topics import SERVICES
 from services.cli.certs import MAX_DAYS, check_names
-from services.cli.options import ConfigOpt, ProfileOpt, RobotOpt
+from services.cli.options import ConfigOpt, ProfileOpt, RobotOpt, say_error, tool_bus
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Brian: a socially assistive robot on Zenoh.")
 console = Console()
@@ -71,7 +71,7 @@ def _profile_services(profile: str | None, config: Path | None) -> list[str]:
     try:
         listed = deploy_settings(profile, config).services
     except ConfigError as exc:
-        err.print(f"[red]error:[/red] {exc}")
+        say_error(err, str(exc))
         raise typer.Exit(2) from None
     return listed or list(SERVICES)
 
@@ -90,7 +90,7 @@ def run(
         cls = service_class(service)
         code = run_service(cls, profile=profile, config_path=str(config) if config else None)
     except (KeyError, ConfigError) as exc:
-        err.print(f"[red]error:[/red] {exc.args[0] if isinstance(exc, KeyError) else exc}")
+        say_error(err, f"{exc.args[0] if isinstance(exc, KeyError) else exc}")
         raise typer.Exit(2) from None
     raise typer.Exit(code)
 
@@ -110,7 +110,7 @@ def up(
     names = services.split(",") if services else _profile_services(profile, config)
     unknown = [n for n in names if n not in SERVICES]
     if unknown:
-        err.print(f"[red]error:[/red] unknown services {unknown}; valid: {', '.join(SERVICES)}")
+        say_error(err, f"unknown services {unknown}; valid: {', '.join(SERVICES)}")
         raise typer.Exit(2)
     logging.basicConfig(level="INFO", format="%(asctime)s supervisor %(levelname)s %(message)s")
     env = _env(profile, config)
@@ -124,8 +124,8 @@ def up(
     try:
         sup.wait()
     except GaveUp as exc:
-        err.print(f"[red]error:[/red] gave up on {', '.join(c.name for c in sup.children.values() if c.given_up)} "
-                  f"after {sup.max_restarts} quick restarts; stopped the rest (see its log)")
+        say_error(err, f"gave up on {', '.join(c.name for c in sup.children.values() if c.given_up)} "
+                       f"after {sup.max_restarts} quick restarts; stopped the rest (see its log)")
         raise typer.Exit(exc.code) from None
     codes = sup.stop()
     console.print(f"stopped: {codes}")
@@ -155,7 +155,7 @@ def _tool_config(profile: str | None, config: Path | None) -> ServiceConfig:
     try:
         return load_config(ServiceConfig, "tool", profile=profile, path=config)
     except ConfigError as exc:
-        err.print(f"[red]error:[/red] {exc}")
+        say_error(err, str(exc))
         raise typer.Exit(2) from None
 
 
@@ -167,12 +167,12 @@ def status(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON")] = False,
 ) -> None:
     """Which services are alive where, with their state and counters."""
-    from common.bus import QueryError, ZenohBus
+    from common.bus import QueryError
     from common.messages.system import StatusRequest
     from common.topics import liveliness_pattern, parse_liveliness_key, status_queryable
 
     cfg = _tool_config(profile, config)
-    with ZenohBus("brian-status", cfg.network.for_tool()) as bus:
+    with tool_bus("brian-status", cfg.network.for_tool(), cfg.network.layout, err) as bus:
         alive = [parse_liveliness_key(k) for k in bus.alive(liveliness_pattern(robot), timeout=2.0)]
         rows = []
         for r, s in sorted(p for p in alive if p):
@@ -201,7 +201,7 @@ def _key_expr(expr: str) -> str:
     try:
         zenoh.KeyExpr(expr)
     except zenoh.ZError as exc:
-        err.print(f"[red]error:[/red] {str(exc).split(' at /')[0]}")
+        say_error(err, str(exc).split(' at /')[0])
         raise typer.Exit(2) from None
     return expr
 
@@ -216,7 +216,7 @@ def echo(
     timeout: Annotated[float, typer.Option(min=0.0, help="Stop after this many seconds (0: never)")] = 0.0,
 ) -> None:
     """Print decoded messages live, one JSON line each (like ``ros2 topic echo``)."""
-    from common.bus import Inbox, ZenohBus
+    from common.bus import Inbox
     from common.messages.base import DecodeError, decode
 
     cfg = _tool_config(profile, config)
@@ -225,7 +225,7 @@ def echo(
     inbox = Inbox()
     seen = 0
     deadline = time.monotonic() + timeout if timeout else None
-    with ZenohBus("brian-echo", cfg.network.for_tool()) as bus:
+    with tool_bus("brian-echo", cfg.network.for_tool(), cfg.network.layout, err) as bus:
         bus.subscribe_raw(expr, inbox)
         try:
             while count == 0 or seen < count:
@@ -280,10 +280,10 @@ def certs(out_dir: Annotated[Path, typer.Argument(help="Folder for ca.pem and <n
         files = make_certs(out_dir, names.split(",") if names else DEFAULT_NAMES, san.split(",") if san else (), days,
                            listeners=listeners.split(",") if listeners else ())
     except ValueError as exc:
-        err.print(f"[red]error:[/red] {exc}")
+        say_error(err, str(exc))
         raise typer.Exit(2) from None
     except OSError as exc:
-        err.print(f"[red]error:[/red] cannot write certificates to {out_dir}: {exc.strerror}")
+        say_error(err, f"cannot write certificates to {out_dir}: {exc.strerror}")
         raise typer.Exit(2) from None
     console.print(f"wrote {len(files)} files to {out_dir} (keep *.key private; copy ca.pem and each host's own pair)")
 

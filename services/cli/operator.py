@@ -21,7 +21,7 @@ from rich.console import Console
 
 from common.config import ConfigError, ServiceConfig, load_config
 from common.security import OPERATOR
-from services.cli.options import ConfigOpt, ProfileOpt, RobotOpt
+from services.cli.options import ConfigOpt, ProfileOpt, RobotOpt, say_error, tool_bus
 
 game_app = typer.Typer(add_completion=False, no_args_is_help=True,
                        help="Start, stop or inspect a robot's game (operator).")
@@ -37,25 +37,13 @@ TimeoutOpt = Annotated[float, typer.Option(min=0.1, max=60.0, help="Seconds to w
 @contextmanager
 def _deliberation(profile: str | None, config: Path | None, robot: str | None) -> Iterator[tuple[Any, str]]:
     """An operator session on the bus and the robot to ask; exits 2 on bad config, 1 if the bus fails."""
-    import zenoh
-
-    from common.bus import ZenohBus
-
     try:
         cfg = load_config(ServiceConfig, OPERATOR, profile=profile, path=config)
     except ConfigError as exc:
-        _err.print(f"[red]error:[/red] {exc}")
+        say_error(_err, str(exc))
         raise typer.Exit(2) from None
-    try:
-        bus = ZenohBus(f"brian-{OPERATOR}", cfg.network.for_tool(OPERATOR))
-        bus.open()
-    except zenoh.ZError as exc:
-        _err.print(f"[red]error:[/red] cannot open a session on the bus ({cfg.network.layout} layout): {exc}")
-        raise typer.Exit(1) from None
-    try:
+    with tool_bus(f"brian-{OPERATOR}", cfg.network.for_tool(OPERATOR), cfg.network.layout, _err) as bus:
         yield bus, robot or cfg.common.robot
-    finally:
-        bus.close()
 
 
 def _ask(bus: Any, queryable: Any, robot: str, request: Any, timeout: float) -> Any:
@@ -66,7 +54,7 @@ def _ask(bus: Any, queryable: Any, robot: str, request: Any, timeout: float) -> 
     except QueryError as exc:
         hint = " (is deliberation running for this robot, and is this host's certificate the operator's?)" \
             if exc.code in ("no_reply", "timeout") else ""
-        _err.print(f"[red]error:[/red] {robot}: {exc}{hint}")
+        say_error(_err, f"{robot}: {exc}{hint}")
         raise typer.Exit(1) from None
 
 
@@ -120,7 +108,7 @@ def _users(op: str, user: str | None, profile: str | None, config: Path | None, 
     with _deliberation(profile, config, robot) as (bus, rb):
         reply = _ask(bus, topics.DELIB_USERS_Q, rb, UsersRequest(op=op, user_id=user), timeout)  # type: ignore[arg-type]
     if not reply.ok:
-        _err.print(f"[red]error:[/red] {reply.message}")
+        say_error(_err, reply.message)
         raise typer.Exit(1)
     return reply
 
@@ -155,7 +143,7 @@ def users_export(user: UserArg, profile: ProfileOpt = None, config: ConfigOpt = 
     try:
         out.write_text(text + "\n")
     except OSError as exc:
-        _err.print(f"[red]error:[/red] cannot write {out}: {exc.strerror}")
+        say_error(_err, f"cannot write {out}: {exc.strerror}")
         raise typer.Exit(1) from None
     _out.print(f"wrote {out}")
 
@@ -173,6 +161,6 @@ def users_delete(user: UserArg, profile: ProfileOpt = None, config: ConfigOpt = 
                  yes: Annotated[bool, typer.Option("--yes", help="Do it: there is no undo")] = False) -> None:
     """Forget a person entirely (values, counters, games). Needs --yes."""
     if not yes:
-        _err.print(f"[red]error:[/red] deleting {user} cannot be undone: add --yes (or export them first)")
+        say_error(_err, f"deleting {user} cannot be undone: add --yes (or export them first)")
         raise typer.Exit(2)
     _out.print(_users("delete", user, profile, config, robot, timeout).message)

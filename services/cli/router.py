@@ -12,7 +12,7 @@ import logging
 import signal
 import threading
 
-from common.config import ServiceConfig
+from common.config import ConfigError, ServiceConfig
 
 log = logging.getLogger("brian.router")
 
@@ -33,7 +33,11 @@ def run_router(cfg: ServiceConfig, ready: threading.Event | None = None,
     acl = "on" if "access_control" in settings.extra else "off"
     tls = "on" if cfg.network.tls is not None else "off"
     try:
+        settings.check_files()
         session = zenoh.open(settings.to_zenoh())
+    except ConfigError as exc:
+        log.error("router: %s", exc)
+        return 2
     except zenoh.ZError as exc:
         log.error("router could not start on %s: %s", ", ".join(settings.listen), exc)
         return 1
