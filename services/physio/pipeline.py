@@ -514,6 +514,8 @@ class HeartRatePipeline:
                 self._lost = True
                 self._accepted_since_lost = False
                 self._high, self._run = False, 0
+                if self._baseline_values:  # a baseline is of one stretch of rest, not two around a gap
+                    self._baseline_values.clear()
                 out.append(SensorLost(g_ns, since))
 
         held, reason = self._held_value(g_ns)

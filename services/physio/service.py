@@ -76,6 +76,14 @@ class PhysioService(Service):
     def status_notes(self) -> list[str]:
         """Sensor state, baseline, the source's own state and the recording."""
         notes = [f"sensor {'lost' if self.sensor_lost else 'ok'}"]
+        refused = self.core.pipeline.last_rejection
+        if self.sensor_lost and refused is not None:
+            # Lost while readings still come: say why they are refused, not only that they are.
+            n = self.counters[f"reading_rejected.{refused.value}"]
+            hint = (": stamped earlier than readings already taken, so a clock is behind (the sensor's host, "
+                    "or this host's stepped back); keep the hosts' clocks in sync (docs/deployment.md)"
+                    if refused.value == "out_of_order" else "")
+            notes.append(f"readings are coming but refused: {refused.value} ({n} so far){hint}")
         if self.core.baseline_bpm is not None:
             notes.append(f"baseline ready: {self.core.baseline_bpm:.1f} bpm")
         notes += self.source.notes()

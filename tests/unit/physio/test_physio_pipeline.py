@@ -603,3 +603,13 @@ def test_numpy_integer_times_are_accepted() -> None:
 def test_a_non_bool_contact_is_a_type_error() -> None:
     with pytest.raises(TypeError, match="contact"):
         HeartRatePipeline().feed(0, 70.0, contact=1)  # type: ignore[arg-type]
+
+
+def test_a_baseline_interrupted_by_a_lost_sensor_is_taken_afresh_when_it_is_back() -> None:
+    pipe = HeartRatePipeline(NO_JUMP_FILTER)
+    pipe.start_game(0)
+    out = feed_on_grid(pipe, 0.5, [70.0, 70.0])  # two samples of rest, then the strap slips off
+    out += feed_on_grid(pipe, 1800.0, [90.0] * 12)  # half an hour later, at another level
+    assert of(out, SensorLost) and of(out, SensorRecovered)
+    (ready,) = of(out, BaselineReady)
+    assert ready.baseline_bpm == 90.0  # not (2 x 70 + 8 x 90) / 10 = 86

@@ -180,3 +180,16 @@ def test_a_replay_service_whose_file_is_missing_fails_with_that_reason_alone(tmp
         svc.run(install_signals=False)
     assert svc.counters["handler_errors"] == 0
     assert not [r for r in caplog.records if r.levelno >= logging.ERROR], "no on_stop traceback before the reason"
+
+
+def test_a_sensor_lost_to_readings_stamped_in_the_past_says_a_clock_is_behind() -> None:
+    svc, sent = service(source="sim")
+    svc.start_game(0)
+    for i in range(1, 5):
+        svc.feed(i * S, 70.0, True)
+    for i in range(12):  # a source whose clock went back a minute: every reading is "old"
+        svc.feed(4 * S - 60 * S + i * S, 70.0, True)
+        svc.tick(4 * S + (i + 1) * S)
+    assert of(sent, SensorState)[-1].state == "lost"
+    (note,) = [n for n in svc.status_notes() if n.startswith("readings are coming but refused")]
+    assert "out_of_order (12 so far)" in note and "clock" in note
