@@ -40,7 +40,8 @@ import zenoh
 from common.bus import Inbox, InboxItem, Publisher, QueryError, Request, ZenohBus
 from common.config import ServiceConfig
 from common.messages.base import DecodeError, Envelope, Message, decode, decode_envelope
-from common.messages.system import Echo, ServiceStatus, StatusRequest
+from common.messages.fields import MAX_MAP_ITEMS
+from common.messages.system import MAX_COUNTERS, MAX_NOTE_CHARS, MAX_NOTES, Echo, ServiceStatus, StatusRequest
 from common.topics import (
     Queryable,
     Topic,
@@ -351,7 +352,8 @@ class Service:
                     self._dispatch(item)
                 except Exception:  # noqa: BLE001 - one bad item must not end the service's loop
                     self.counters["handler_errors"] += 1
-                    log.exception("%s: an inbox item (%s %s) could not be handled", self.name, item.kind, item.key)
+                    self._log_failure(f"item:{item.kind}", "%s: an inbox item (%s %s) could not be handled",
+                                      self.name, item.kind, item.key)
                 finally:
                     self._inbox.settle()
 
@@ -396,7 +398,15 @@ class Service:
             fn()
         except Exception:  # noqa: BLE001 - one bad handler must not stop the service
             self.counters["handler_errors"] += 1
-            log.exception("%s: handler %s failed", self.name, getattr(fn, "__name__", fn))
+            name = getattr(fn, "__name__", repr(fn))
+            self._log_failure(f"handler:{name}", "%s: handler %s failed", self.name, name)
+
+    def _log_failure(self, what: str, msg: str, *args: object) -> None:
+        """Log a failure with its traceback: the first few of each kind, then every 1000th (a
+        timer failing at 2 Hz would otherwise write 170,000 tracebacks a day); counted always."""
+        n = self._log_counts[what] = self._log_counts[what] + 1
+        if n <= _LOG_FIRST_N or n % 1000 == 0:
+            log.exception(msg + " (%d so far)", *args, n)
 
     def _reject(self, where: str, key: str, payload: bytes, err: DecodeError) -> None:
         self.counters[f"rejected.{err.reason}"] += 1
@@ -455,7 +465,7 @@ class Service:
             req.error(exc.code, str(exc))
         except Exception as exc:  # noqa: BLE001 - the querier gets an error reply, never silence
             self.counters["handler_errors"] += 1
-            log.exception("%s: query %s failed", self.name, req.key)
+            self._log_failure(f"query:{req.key}", "%s: query %s failed", self.name, req.key)
             req.error("internal", f"{type(exc).__name__}: {exc}")
 
     def _on_liveliness(self, item: InboxItem) -> None:
@@ -474,6 +484,16 @@ class Service:
 
     @_inline
     def _serve_status(self, req: StatusRequest, env: Envelope | None) -> ServiceStatus:
+        # A process serving many robots can have more notes, counters or peers than a status
+        # holds: the excess is summarised, never a status that fails to build.
+        notes = [n if len(n) <= MAX_NOTE_CHARS else n[: MAX_NOTE_CHARS - 1] + "…" for n in self.status_notes()]
+        if len(notes) > MAX_NOTES:
+            notes = [*notes[: MAX_NOTES - 1], f"... and {len(notes) - MAX_NOTES + 1} more notes"]
+        counters = dict(self.counters)
+        if len(counters) > MAX_COUNTERS:
+            kept = sorted(counters)[: MAX_COUNTERS - 1]
+            counters = {**{k: counters[k] for k in kept}, "counters_not_shown": len(counters) - len(kept)}
+        peers = dict(sorted(self.peers_alive.items())[:MAX_MAP_ITEMS])
         return ServiceStatus(
             service=self.name,
             robot=self.robot,
@@ -484,9 +504,9 @@ class Service:
             uptime_s=time.monotonic() - self._started_mono,  # not the wall clock, which may step
             backends=self.backends(),
             config=self.config.redacted(),
-            counters=dict(self.counters),
-            peers_alive=dict(self.peers_alive),
-            notes=self.status_notes(),
+            counters=counters,
+            peers_alive=peers,
+            notes=notes,
         )
 
     @_inline

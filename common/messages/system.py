@@ -31,7 +31,9 @@ MAX_NOTES = 100
 """Most notes in a status."""
 MAX_COUNTERS = 4 * MAX_MAP_ITEMS
 """Most counters in a status (one per reason, per kind of input, ...)."""
-Note = Annotated[str, Field(max_length=MAX_PATH_CHARS + MAX_REASON_CHARS)]
+MAX_NOTE_CHARS = MAX_PATH_CHARS + MAX_REASON_CHARS
+"""Longest status note."""
+Note = Annotated[str, Field(max_length=MAX_NOTE_CHARS)]
 """One status note: a sentence that may hold a path."""
 
 

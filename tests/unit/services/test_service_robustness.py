@@ -126,3 +126,35 @@ def test_a_wake_is_not_an_item_and_leaves_the_count_alone() -> None:
     assert inbox.get(timeout=0) is not None
     inbox.settle()
     assert inbox.get(timeout=0) is None and inbox.pending == 0
+
+
+def test_a_status_with_more_notes_and_counters_than_it_holds_is_summarised_not_refused() -> None:
+    from common.messages.system import MAX_COUNTERS, MAX_NOTES
+
+    class Busy(Service):
+        name = "sim"
+
+        def status_notes(self) -> list[str]:
+            return [f"robot r{i}: vision is gone" for i in range(150)] + ["x" * 10_000]
+
+    svc = Busy(ServiceConfig(zenoh=ZenohSettings()))
+    for i in range(MAX_COUNTERS + 10):
+        svc.counters[f"received.k{i}"] += 1
+    st = svc._serve_status(None, None)  # type: ignore[arg-type]
+    assert len(st.notes) == MAX_NOTES and st.notes[-1] == "... and 52 more notes"
+    assert len(st.counters) == MAX_COUNTERS and st.counters["counters_not_shown"] == 11
+
+
+def test_a_handler_that_keeps_failing_is_counted_every_time_but_logged_a_few_times(caplog) -> None:
+    svc = Service(ServiceConfig(zenoh=ZenohSettings()))
+
+    def tick() -> None:
+        raise RuntimeError("the sensor library fell over")
+
+    with caplog.at_level(logging.ERROR, logger="common.service"):
+        for _ in range(2500):
+            svc._safe(tick)
+    assert svc.counters["handler_errors"] == 2500
+    logged = [r for r in caplog.records if "handler tick failed" in r.getMessage()]
+    assert len(logged) == 20 + 2  # the first 20, then the 1000th and the 2000th
+    assert logged[-1].getMessage().endswith("(2000 so far)") and logged[0].exc_info is not None
