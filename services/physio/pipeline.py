@@ -151,10 +151,12 @@ class Reason(StrEnum):
     """Sample only: no reading has arrived yet."""
     STALE = "stale"
     """Sample only: the latest reading is older than ``stale_after_s``."""
+    POOR_SIGNAL = "poor_signal"
+    """Sample only: too many recent readings were artefacts (``max_artefact_share``)."""
 
 
 READING_REASONS: tuple[Reason, ...] = tuple(
-    r for r in Reason if r not in (Reason.NO_DATA, Reason.STALE)
+    r for r in Reason if r not in (Reason.NO_DATA, Reason.STALE, Reason.POOR_SIGNAL)
 )
 """The reasons a single reading can be rejected for; each has a counter."""
 
@@ -286,6 +288,7 @@ class HeartRatePipeline:
         self._accepted_ns: int | None = None
         self._accepted_bpm = 0.0
         self._artefact_run: list[tuple[int, float]] = []
+        self._quality: deque[bool] = deque(maxlen=cfg.quality_readings)  # True: an artefact
 
         self._window: deque[float] = deque(maxlen=cfg.smoothing_samples)
         self._slope_window: deque[float] = deque(maxlen=cfg.lag_slope_samples)
@@ -368,6 +371,7 @@ class HeartRatePipeline:
 
         out = self._advance(t_ns - 1)
         verdict = self._judge(t_ns, bpm, contact)
+        self._quality.append(verdict is Reason.ARTEFACT)
         self._last_reading_ns = t_ns
         self._last_verdict = verdict
         self._last_rejection = verdict
@@ -541,7 +545,20 @@ class HeartRatePipeline:
             return 0.0, self._last_verdict
         if self._accepted_ns is None or g_ns - self._accepted_ns > self._stale_ns:
             return 0.0, Reason.ARTEFACT if self._last_verdict is Reason.ARTEFACT else Reason.STALE
+        if self.poor_signal:
+            return 0.0, Reason.POOR_SIGNAL
         return self._accepted_bpm, None
+
+    @property
+    def poor_signal(self) -> bool:
+        """Whether more than ``max_artefact_share`` of the recent readings were artefacts."""
+        share, q = self._config.max_artefact_share, self._quality
+        return share is not None and 2 * len(q) >= q.maxlen and sum(q) > share * len(q)  # type: ignore[operator]
+
+    @property
+    def artefact_share(self) -> tuple[int, int]:
+        """``(artefacts, readings)`` among the last ``quality_readings`` readings."""
+        return sum(self._quality), len(self._quality)
 
     def _arousal(self, g_ns: int, value: float | None) -> list[Output]:
         if value is None:

@@ -99,6 +99,13 @@ class PipelineConfig(BaseModel):
             invalid one; no compensation until it holds 2).
         sensor_lost_after_s: With no accepted reading for at least this long, the sensor is
             reported lost (checked on the output grid). At most :data:`MAX_GAP_S`.
+        max_artefact_share: Signal quality: while more than this share of the last
+            ``quality_readings`` readings were rejected as artefacts, samples are invalid with
+            reason ``"poor_signal"`` (arousal unknown), however plausible the value held: a
+            sensor reading noise still has readings the artefact filter lets through, and an
+            arousal judged on them is noise too. None turns the gate off. Ours, not the paper's.
+        quality_readings: The readings that share is taken over (judged only once half of
+            them have come).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -125,6 +132,8 @@ class PipelineConfig(BaseModel):
     lag_compensation_s: float | None = Field(default=None, gt=0.0, le=60.0)
     lag_slope_samples: int = Field(default=8, ge=2, le=120)
     sensor_lost_after_s: float = Field(default=5.0, gt=0.0, le=MAX_GAP_S)
+    max_artefact_share: float | None = Field(default=0.3, gt=0.0, le=1.0)
+    quality_readings: int = Field(default=20, ge=2, le=1000)
 
     @model_validator(mode="after")
     def _check_range(self) -> PipelineConfig:

@@ -76,6 +76,10 @@ class PhysioService(Service):
     def status_notes(self) -> list[str]:
         """Sensor state, baseline, the source's own state and the recording."""
         notes = [f"sensor {'lost' if self.sensor_lost else 'ok'}"]
+        if self.core.pipeline.poor_signal:
+            bad, seen = self.core.pipeline.artefact_share
+            notes.append(f"poor signal: {bad} of the last {seen} readings were artefacts; arousal is unknown "
+                         "until it clears (check the sensor's fit)")
         refused = self.core.pipeline.last_rejection
         if self.sensor_lost and refused is not None:
             # Lost while readings still come: say why they are refused, not only that they are.

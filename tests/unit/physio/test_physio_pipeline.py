@@ -613,3 +613,37 @@ def test_a_baseline_interrupted_by_a_lost_sensor_is_taken_afresh_when_it_is_back
     assert of(out, SensorLost) and of(out, SensorRecovered)
     (ready,) = of(out, BaselineReady)
     assert ready.baseline_bpm == 90.0  # not (2 x 70 + 8 x 90) / 10 = 86
+
+
+def test_a_sensor_reading_noise_gives_unknown_arousal_not_a_confident_one() -> None:
+    rng = random.Random(7)
+    pipe = with_baseline(PipelineConfig())
+    out = feed_on_grid(pipe, 5.5, [rng.uniform(40, 200) for _ in range(600)])
+    levels = [a.level for a in of(out, Arousal)][40:]  # once the gate has the readings it needs
+    assert levels.count("unknown") / len(levels) > 0.95
+    assert {s.reason for s in of(out, HeartRateSample)[40:]} <= {"poor_signal", "artefact", "stale"}
+
+
+def test_isolated_spikes_in_a_good_signal_do_not_trip_the_quality_gate() -> None:
+    pipe = with_baseline(PipelineConfig())
+    values = [70.0 if i % 12 else 140.0 for i in range(200)]  # one spike in 12 readings: 8 %
+    out = feed_on_grid(pipe, 5.5, values)
+    assert "poor_signal" not in {s.reason for s in of(out, HeartRateSample)}
+    assert not pipe.poor_signal and pipe.artefact_share[0] >= 1
+
+
+def test_the_quality_gate_lets_a_signal_that_recovers_through_again() -> None:
+    rng = random.Random(3)
+    pipe = with_baseline(PipelineConfig())
+    feed_on_grid(pipe, 5.5, [rng.uniform(40, 200) for _ in range(100)])
+    assert pipe.poor_signal
+    out = feed_on_grid(pipe, 60.0, [72.0] * 40)
+    assert not pipe.poor_signal
+    assert sample_at(out, 60.0 + 0.5 * 39).valid
+
+
+def test_without_the_quality_gate_noise_is_judged_as_the_paper_would() -> None:
+    rng = random.Random(7)
+    pipe = with_baseline(PipelineConfig(max_artefact_share=None))
+    out = feed_on_grid(pipe, 5.5, [rng.uniform(40, 200) for _ in range(200)])
+    assert "poor_signal" not in {s.reason for s in of(out, HeartRateSample)}

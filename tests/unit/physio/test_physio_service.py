@@ -193,3 +193,17 @@ def test_a_sensor_lost_to_readings_stamped_in_the_past_says_a_clock_is_behind() 
     assert of(sent, SensorState)[-1].state == "lost"
     (note,) = [n for n in svc.status_notes() if n.startswith("readings are coming but refused")]
     assert "out_of_order (12 so far)" in note and "clock" in note
+
+
+def test_a_sensor_reading_noise_says_so_in_status() -> None:
+    import random
+
+    rng = random.Random(5)
+    svc, sent = service(source="sim")
+    svc.start_game(0)
+    for i in range(1, 12):
+        svc.feed(i * S // 2, 70.0, True)
+    for i in range(12, 80):
+        svc.feed(i * S // 2, rng.uniform(40, 200), True)
+    assert of(sent, HeartRate)[-1].reason == "poor_signal" and of(sent, HeartRate)[-1].arousal == "unknown"
+    assert any(n.startswith("poor signal:") and "readings were artefacts" in n for n in svc.status_notes())
