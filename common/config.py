@@ -90,6 +90,11 @@ class ZenohSettings(Section):
         lease_ms: Link lease; a silently dead peer's liveliness goes after about this long.
         retry_max_ms: Longest wait between reconnection attempts to an endpoint that went away
             (Zenoh's default grows to 4 s; a restarted service should be found sooner).
+        block_close_ms: How long a put on a reliable (BLOCK) stream may wait for room in a
+            link's full send queue before Zenoh closes that link (Zenoh's default: 5 s). The
+            queue fills only when a peer has stopped reading (a stalled or suspended process)
+            with megabytes still to go; meanwhile the publishing service's loop waits, so this
+            bounds how long one stalled peer can freeze it.
         extra: Further raw Zenoh config keys (``"transport/link/tls/root_ca_certificate": ...``).
     """
 
@@ -99,6 +104,7 @@ class ZenohSettings(Section):
     multicast_scouting: bool = False
     lease_ms: int = Field(default=3000, ge=500, le=60000)
     retry_max_ms: int = Field(default=1000, ge=100, le=60000)
+    block_close_ms: int = Field(default=1000, ge=10, le=60000)
     extra: dict[str, Any] = Field(default_factory=dict)
 
     def to_zenoh(self) -> Any:
@@ -116,6 +122,8 @@ class ZenohSettings(Section):
         retry = {"period_init_ms": min(200, self.retry_max_ms), "period_max_ms": self.retry_max_ms,
                  "period_increase_factor": 2}
         cfg.insert_json5("connect/retry", json.dumps(retry))
+        cfg.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
+                         json.dumps(self.block_close_ms * 1000))  # microseconds
         for key, value in self.extra.items():
             cfg.insert_json5(key, json.dumps(value))
         return cfg

@@ -112,3 +112,11 @@ def test_make_certs_refuses_bad_arguments_before_writing_anything(tmp_path, kwar
     with pytest.raises(ValueError, match=problem):
         make_certs(out, **kwargs)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stalled_peer_can_hold_a_publishing_loop_for_a_second_not_zenohs_five() -> None:
+    key = "transport/link/tx/queue/congestion_control/block/wait_before_close"
+    assert NetworkSettings(base_port=7460).for_service("vision").to_zenoh().get_json(key) == "1000000"
+    from common.config import ZenohSettings
+
+    assert ZenohSettings(block_close_ms=250).to_zenoh().get_json(key) == "250000"
