@@ -151,3 +151,9 @@ def test_systemd_never_stops_restarting_a_unit(path: Path) -> None:
     unit = parse_unit(path)
     assert unit["Service"]["Restart"] == ["always"]
     assert unit["Unit"]["StartLimitIntervalSec"] == ["0"], "after 5 quick exits systemd would stop restarting"
+
+
+@pytest.mark.parametrize("unit", sorted(UNITS.glob("*.service")), ids=lambda p: p.name)
+def test_every_unit_starts_after_the_network_and_the_clock(unit: Path) -> None:
+    u = parse_unit(unit)["Unit"]
+    assert {"network-online.target", "time-sync.target"} <= set(u["After"]) & set(u["Wants"])
