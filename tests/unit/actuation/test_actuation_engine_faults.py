@@ -17,7 +17,7 @@ import pytest
 from common.config import ConfigError
 from tests.unit.actuation.conftest import Rig, cmd
 
-ENGINE = '''\
+WAV_HEADER = '''\
 import os, signal, struct, sys, time
 sys.stdin.read()
 out = sys.stdout.buffer
@@ -25,6 +25,10 @@ rate = 22050
 out.write(b"RIFF" + struct.pack("<I", 0xFFFFFFFF) + b"WAVE" + b"fmt " + struct.pack("<IHHIIHH", 16, 1, 1, rate, rate * 2, 2, 16)
           + b"data" + struct.pack("<I", 0xFFFFFFFF))
 out.flush()
+'''
+"""The start of every stand-in: read the text, write a streamed WAV header (as espeak-ng does)."""
+
+ENGINE = WAV_HEADER + '''\
 if {mode!r} == "silent":
     sys.exit(0)
 out.write(b"\\x10\\x00" * (rate // 2))  # half a second of sound
@@ -120,14 +124,7 @@ def test_audio_output_that_cannot_open_leaves_no_engine_running(rig_factory, tmp
     assert started and all(p.returncode is not None and not _alive(p.pid) for p in started)
 
 
-SLOW = '''\
-import struct, sys, time
-sys.stdin.read()
-out = sys.stdout.buffer
-rate = 22050
-out.write(b"RIFF" + struct.pack("<I", 0xFFFFFFFF) + b"WAVE" + b"fmt " + struct.pack("<IHHIIHH", 16, 1, 1, rate, rate * 2, 2, 16)
-          + b"data" + struct.pack("<I", 0xFFFFFFFF))
-out.flush()
+SLOW = WAV_HEADER + '''\
 for _ in range(12):  # 1.2 s of audio, handed over as it is made, over 1.2 s
     out.write(b"\\x10\\x00" * (rate // 10))
     out.flush()
