@@ -174,6 +174,13 @@ class ActuationService(Service):
         if problem is not None:
             self._refuse(cmd.command_id, problem, cmd, env.src)
             return
+        if any(c.command_id == cmd.command_id for c in (*([self.current.cmd] if self.current else []), *self.queue)):
+            # Not performed twice, and not answered either: a report would name the first one,
+            # whose sender would take it for that command's end.
+            self.counters["commands.duplicate"] += 1
+            log.warning("ignored command %s from %s: one with that id is already running or queued",
+                        cmd.command_id, env.src)
+            return
         if cmd.urgent:
             for dropped in self.queue:
                 self._report(dropped, "interrupted", error="superseded by an urgent command")

@@ -221,3 +221,16 @@ def test_a_stop_for_one_command_cuts_it_short_and_the_next_one_still_runs(rig_fa
     rig.pump_until(lambda: rig.status("b", "started"))
     rig.stop("late", command_id="a")  # already ended: left alone
     assert rig.statuses("b")[-1] in ("started", "completed") and "interrupted" not in rig.statuses("b")
+
+
+def test_a_command_whose_id_is_already_running_or_queued_is_ignored_not_said_twice(rig_factory) -> None:
+    rig = rig_factory(time_scale=1000)
+    rig.send(cmd("a", "Hello there."))
+    rig.send(cmd("b", "How are you?"))
+    rig.send(cmd("a", "Hello there."))  # again, while it runs
+    rig.send(cmd("b", "How are you?"))  # again, while it waits
+    rig.pump_until(lambda: rig.ended("b"))
+    assert rig.statuses("a") == ["started", "completed"] and rig.statuses("b") == ["started", "completed"]
+    assert rig.svc.counters["commands.duplicate"] == 2
+    rig.send(cmd("a", "Hello again."))  # once it has ended, the id is free
+    rig.pump_until(lambda: len(rig.statuses("a")) == 4)
