@@ -127,6 +127,7 @@ class FrameAnalyser:
         self._recheck_at: int | None = None  # a failed check is tried again at this frame
         self._recheck_wait = RECHECK_FRAMES
         self._size_note = None
+        self._view_lost = False  # the whole view changed and the board was not found again
 
     # -- the board ---------------------------------------------------------------------------
     def _find_board(self, grey: np.ndarray, periodic: bool) -> None:
@@ -141,7 +142,10 @@ class FrameAnalyser:
                 return
             # The pose found earlier is kept (a hand over a marker is common), but it may be stale.
             self.counters["board_check_failed"] += 1
-            self.board_problem = (f"board check failed ({exc}); the pose found earlier is kept, but the "
+            self.board_problem = (f"board check failed ({exc}) after the whole view changed (camera moved, or "
+                                  "the light?): every cell is occluded until the board is seen again"
+                                  if self._view_lost else
+                                  f"board check failed ({exc}); the pose found earlier is kept, but the "
                                   "camera or the mat may have moved")
             self._recheck_at = self._frame + self._recheck_wait
             self._recheck_wait = min(max(RECHECK_FRAMES, self.refresh_frames), 2 * self._recheck_wait)
@@ -219,8 +223,14 @@ class FrameAnalyser:
                 or (self._recheck_at is not None and self._frame >= self._recheck_at)):
             self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=self.pose is not None)
             checked = True
+            if self._view_lost and self.board_problem is None:  # found (or confirmed) again
+                self._view_lost = False
+                self._ref, self._prev, self._mat = [None] * N_CELLS, None, None  # everything afresh
         if self.pose is None:
             self.counters["frames_without_board"] += 1
+            return [OCCLUDED] * N_CELLS
+        if self._view_lost:
+            self.counters["frames_view_lost"] += 1
             return [OCCLUDED] * N_CELLS
         rect = self.top.warp(bgr, self.pose)
         grey = cv2.cvtColor(rect, cv2.COLOR_BGR2GRAY)
@@ -233,6 +243,15 @@ class FrameAnalyser:
                 self.counters["board_mass_change"] += 1
                 pose = self.pose
                 self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=True)
+                if self.board_problem is not None:
+                    # Not found: the cells at the old pose may be anything (the light off, the
+                    # camera turned away), so nothing is read from them until the board is seen.
+                    self._view_lost = True
+                    self.board_problem = self.board_problem.split("; the pose found earlier")[0] + (
+                        " after the whole view changed (camera moved, or the light?): every cell is occluded "
+                        "until the board is seen again")
+                    self.counters["frames_view_lost"] += 1
+                    return [OCCLUDED] * N_CELLS
                 if self.pose is not pose:
                     rect = self.top.warp(bgr, self.pose)
                     grey = cv2.cvtColor(rect, cv2.COLOR_BGR2GRAY)

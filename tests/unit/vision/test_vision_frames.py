@@ -157,3 +157,34 @@ def test_a_lost_board_and_refused_frames_are_in_the_service_status(monkeypatch, 
     assert any("frames refused" in n for n in svc.status_notes())
     assert svc.counters["handler_errors"] == 0
     assert not [m for t, m in sent if t is topics.VISION_EVENTS]
+
+
+@pytest.mark.parametrize("lost_view", ["lights off", "lights full on"])
+def test_a_grey_camera_whose_whole_view_changes_reports_nothing_until_it_sees_the_board(
+        scene, default_db, lost_view: str) -> None:
+    # On a colourless view a black (or white) cell can read as the bare mat: before, the cells
+    # were read at the old pose anyway, and a face-up card "turned up" as another face, matched
+    # and was taken, none of which had happened.
+    faces, r = scene
+    grey = cv2.cvtColor(r.frame(Scene(faces, STATES)), cv2.COLOR_BGR2GRAY)
+    dark = np.zeros_like(grey) if lost_view == "lights off" else np.full_like(grey, 255)
+    a, tracker = analyser_for(default_db), BoardTracker()
+    events = []
+    for frame in [grey] * 6 + [dark] * 30:
+        events += tracker.update(a.analyse(frame))
+    assert events == []
+    assert a.counters["frames_view_lost"] >= 29
+    assert "every cell is occluded until the board is seen again" in (a.board_problem or "")
+    for _ in range(60):  # the light back: the board is found again, read afresh, and it has not changed
+        events += tracker.update(obs := a.analyse(grey))
+    assert events == [] and a.board_problem is None and _states(obs) == TRUTH
+
+
+def test_a_camera_turned_until_too_few_markers_show_reports_no_move(scene, default_deck, default_db) -> None:
+    faces, r = scene
+    turned = BoardRenderer(default_deck, RendererSettings(look_dx_mm=140.0, distance_mm=400), seed=1)
+    a, tracker = analyser_for(default_db), BoardTracker()
+    events = []
+    for frame in [r.frame(Scene(faces, STATES))] * 6 + [turned.frame(Scene(faces, STATES))] * 30:
+        events += tracker.update(a.analyse(frame))
+    assert events == [], events
