@@ -135,7 +135,12 @@ class GrammarDecoder:
             raise DecoderOptionError(f"speech.decoder: pocketsphinx refused the options "
                                      f"{ {k: ps_config[k] for k in sorted(ps_config)} } ({exc})") from None
         for word, phones in (pronunciations or {}).items():
-            self._ps.add_word(word, phones, False)
+            try:
+                self._ps.add_word(word, phones, False)
+            except RuntimeError as exc:  # pocketsphinx says only "Failed to add word <w>"
+                raise DecoderError(f"speech.pronunciations: {word!r}: {phones!r} is not a pronunciation "
+                                   f"pocketsphinx accepts (CMU phones separated by spaces, e.g. 'Z IY B R AH'): "
+                                   f"{exc}") from None
         missing = sorted(w for w in language.vocabulary() if self._ps.lookup_word(w) is None)
         if missing:
             raise DecoderError(f"no pronunciation for {missing}: add them to speech.pronunciations "

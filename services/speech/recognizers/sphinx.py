@@ -90,6 +90,7 @@ class SphinxRecognizer:
         self._latency_world_s: deque[float] = deque(maxlen=500)
         self._late_world_s: deque[float] = deque(maxlen=500)
         self._logged: dict[str, int] = {}
+        self.deck_problem: str | None = None
         self.source = SOURCES.load(settings.source)(self, settings, seed=rng.getrandbits(32))
         ov = settings.own_voice
         on = ov.ignore == "always" or (ov.ignore == "auto" and self.source.hears_robot)
@@ -145,7 +146,16 @@ class SphinxRecognizer:
         if self._late_world_s:
             out.append(f"pocketsphinx: {len(self._late_world_s)} results late (the CPU fell behind the time "
                        f"scale), median {statistics.median(self._late_world_s):.2f} world s")
+        if self.deck_problem:
+            out.append(f"pocketsphinx: {self.deck_problem}")
         return out
+
+    def _deck_refused(self, note: str) -> None:
+        """Loop thread: a deck switch the grammar refused."""
+        self._count("deck_refused")
+        if note != self.deck_problem:
+            log.error("speech: %s", note)
+        self.deck_problem = note
 
     # -- the worker ------------------------------------------------------------------------------
     def _run(self) -> None:
@@ -162,7 +172,15 @@ class SphinxRecognizer:
 
     def _handle(self, item: Chunk | _SetDeck) -> None:
         if isinstance(item, _SetDeck):
-            if self.pipeline.set_deck(item.names):
+            try:
+                changed = self.pipeline.set_deck(item.names)
+            except (DecoderError, ConfigError, ValueError) as exc:
+                # The grammar stays on the deck it has; status says which deck was refused and why.
+                note = f"deck {list(item.names)} refused, still listening for the previous one: {exc}"
+                self.call_soon_threadsafe(lambda: self._deck_refused(note))
+                return
+            self.deck_problem = None
+            if changed:
                 self._stream, self._sr, self._channel = None, None, None
             return
         if self._stream is None or item.stream.id != self._stream.id:

@@ -243,3 +243,24 @@ def test_a_wav_source_without_files_fails_at_configure() -> None:
 def test_an_unknown_source_fails_at_configure_listing_the_valid_ones() -> None:
     with pytest.raises(ConfigError, match="microphone, sim, wav"):
         make(SpeechSettings(recognizer="pocketsphinx", source="telepathy"))
+
+
+def test_a_pronunciation_pocketsphinx_cannot_take_is_a_config_error_naming_it(sim_settings) -> None:
+    from common.config import ConfigError
+
+    bad = sim_settings.model_copy(update={"pronunciations": {"zebra": "Z QQ B R AH"}})
+    with pytest.raises(ConfigError, match=r"speech.pronunciations: 'zebra': 'Z QQ B R AH' is not a pronunciation"):
+        make(bad)
+
+
+def test_a_deck_the_grammar_cannot_take_is_refused_and_said_in_status(sim_settings) -> None:
+    rec, svc, _ = make(sim_settings)
+    rec.start()
+    try:
+        rec.set_deck(["zorbleflux", "apple", "bell", "cat", "duck", "fish", "house", "moon"])
+        svc.run_until(lambda: rec.deck_problem is not None)
+        assert "zorbleflux" in rec.deck_problem and "still listening for the previous one" in rec.deck_problem
+        assert any("refused" in n for n in rec.notes())
+        assert svc.counters["deck_refused"] == 1 and "tree" in rec.pipeline.language.deck
+    finally:
+        rec.close()
