@@ -182,11 +182,12 @@ class GrammarDecoder:
             return ()
         return tuple(_base(w) for w in hyp.hypstr.split() if not _is_filler(w))
 
-    def finish(self) -> RawResult:
-        """End the utterance and read its result."""
+    def finish(self, nbest: bool = True) -> RawResult:
+        """End the utterance and read its result (without the N-best search, for a segment that
+        will be rejected anyway: on long babble it took up to 1.7 s)."""
         self._ps.end_utt()
         self._in_utt = False
-        return self._result()
+        return self._result(nbest)
 
     def decode(self, samples: np.ndarray) -> RawResult:
         """Decode one whole segment of float samples (16 kHz mono)."""
@@ -198,7 +199,7 @@ class GrammarDecoder:
         return self._result()
 
     # -- results ---------------------------------------------------------------------------------
-    def _result(self) -> RawResult:
+    def _result(self, nbest: bool = True) -> RawResult:
         n_frames = self._ps.n_frames()
         hyp = self._ps.hyp()
         if hyp is None:
@@ -210,7 +211,7 @@ class GrammarDecoder:
         )
         words = tuple(s.word for s in segs)
         return RawResult(words, self.language.parse(words) if words else None, segs,
-                         self._nbest(words, _log_score(hyp.score)), n_frames)
+                         self._nbest(words, _log_score(hyp.score)) if nbest else (), n_frames)
 
     def _nbest(self, viterbi: tuple[str, ...] = (), viterbi_score: float = -math.inf) -> tuple[Candidate, ...]:
         """The lattice's distinct N-best sentences, plus the Viterbi sentence if they lack it.

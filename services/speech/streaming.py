@@ -207,7 +207,7 @@ class StreamingRecognizer:
 
     def _close(self, end_s: float, rule: str) -> Segment:
         t0, c0 = time.perf_counter(), time.process_time()
-        raw = self.decoder.finish()
+        raw = self.decoder.finish(nbest=rule != "max_length")  # cut at the limit: rejected whatever it says
         finish = time.perf_counter() - t0
         self._in_speech = False
         self._recent.clear()

@@ -102,6 +102,7 @@ def test_speech_longer_than_the_limit_is_cut_and_rejected(synth) -> None:
     recs = Pipeline(settings).recognise(audio)
     assert recs and recs[0].segment.truncated
     assert recs[0].scoring.rejected and "longer than" in recs[0].scoring.reason
+    assert recs[0].segment.raw.nbest == ()  # no N-best search for what is rejected anyway
 
 
 def test_int16_input_decodes_like_float(synth, pipeline) -> None:
