@@ -42,6 +42,9 @@ MASS_CHANGE_CELLS = 12
 # A failed check of a known pose is tried again after this many frames, then twice as late, up
 # to ``refresh_frames``.
 RECHECK_FRAMES = 5
+SEARCH_EVERY_MAX = 16
+"""With no board in view, a failed search is tried again after 1, 2, 4, ... up to this many
+frames: one search costs about 66 ms at 640x480 (450 ms at 1920x1080), a whole core at 15 Hz."""
 
 
 class FrameFormatError(ValueError):
@@ -128,6 +131,8 @@ class FrameAnalyser:
         self._recheck_wait = RECHECK_FRAMES
         self._size_note = None
         self._view_lost = False  # the whole view changed and the board was not found again
+        self._search_at = 0  # with no pose: the frame of the next search
+        self._search_wait = 1
 
     # -- the board ---------------------------------------------------------------------------
     def _find_board(self, grey: np.ndarray, periodic: bool) -> None:
@@ -139,6 +144,8 @@ class FrameAnalyser:
         except BoardNotFound as exc:
             if self.pose is None:
                 self.board_problem = f"board not found: {exc}"
+                self._search_at = self._frame + self._search_wait
+                self._search_wait = min(2 * self._search_wait, SEARCH_EVERY_MAX)
                 return
             # The pose found earlier is kept (a hand over a marker is common), but it may be stale.
             self.counters["board_check_failed"] += 1
@@ -151,6 +158,7 @@ class FrameAnalyser:
             self._recheck_wait = min(max(RECHECK_FRAMES, self.refresh_frames), 2 * self._recheck_wait)
             return
         self._recheck_at, self._recheck_wait = None, RECHECK_FRAMES
+        self._search_wait = 1
         shift = pose.shift_px(self.pose, self.layout) if self.pose is not None else 0.0
         if self.pose is not None and pose.markers < self.pose.markers and shift < 8.0:
             # A check with a marker hidden (a hand) fits less well; only a clear move counts then.
@@ -219,7 +227,7 @@ class FrameAnalyser:
             return [OCCLUDED] * N_CELLS
         self._new_size(bgr)
         checked = False
-        if (self.pose is None or self._frame % self.refresh_frames == 0
+        if ((self.pose is None and self._frame >= self._search_at) or self._frame % self.refresh_frames == 0
                 or (self._recheck_at is not None and self._frame >= self._recheck_at)):
             self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=self.pose is not None)
             checked = True

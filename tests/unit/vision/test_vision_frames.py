@@ -188,3 +188,21 @@ def test_a_camera_turned_until_too_few_markers_show_reports_no_move(scene, defau
     for frame in [r.frame(Scene(faces, STATES))] * 6 + [turned.frame(Scene(faces, STATES))] * 30:
         events += tracker.update(a.analyse(frame))
     assert events == [], events
+
+
+def test_with_no_board_in_view_the_search_backs_off_and_still_finds_it_when_it_comes(scene, default_db) -> None:
+    faces, r = scene
+    img = r.frame(Scene(faces, STATES))
+    a = analyser_for(default_db)
+    calls = []
+    find = a.finder.find
+    a.finder.find = lambda grey, all_markers: calls.append(1) or find(grey, all_markers=all_markers)
+    empty_table = np.full_like(img, 120)
+    for _ in range(100):
+        assert _states(a.analyse(empty_table)) == ["occluded"] * 16
+    assert len(calls) <= 12  # 1, 2, 4, 8, then every 16 frames: not one search a frame
+    for n in range(1, 18):  # the board is put down: found within the longest wait
+        obs = a.analyse(img)
+        if a.pose is not None:
+            break
+    assert a.pose is not None and n <= 17
