@@ -139,6 +139,19 @@ def _arrays_problem(d: np.ndarray, pts: np.ndarray, lab: np.ndarray, back: np.nd
         return "descriptors or points are not finite"
     if back.ndim != 2 or not back.size:
         return f"the card back has shape {back.shape}, not a grey image"
+    return _plain_back(back)
+
+
+MIN_BACK_SPREAD = 4.0
+"""Least grey-level spread (standard deviation) of a card back: cells are read face down by
+matching its template, and a plain one matches anything (every cell read face down)."""
+
+
+def _plain_back(back: np.ndarray) -> str | None:
+    spread = float(back.std())
+    if spread < MIN_BACK_SPREAD:
+        return (f"the card back is plain (grey spread {spread:.1f}, at least {MIN_BACK_SPREAD:g} needed): a "
+                "face-down card could not be told from anything else; use a back with a pattern")
     return None
 
 
@@ -175,6 +188,9 @@ def enrol(deck: Deck, card_px: float, contrast: float = 0.03) -> KeypointDB:
     if not descs:
         raise DBError(f"no face of deck {deck.name} has a single SIFT keypoint")
     back = cv2.resize(cv2.cvtColor(deck.back, cv2.COLOR_BGR2GRAY), (BACK_PX, BACK_PX), interpolation=cv2.INTER_AREA)
+    plain = _plain_back(back)
+    if plain is not None:
+        raise DBError(f"deck {deck.name}: {plain}")
     meta = {"deck": deck.name, "deck_digest": deck.digest, "card_px": card_px, "scales": [list(s) for s in SCALES],
             "sift_contrast": contrast, "opencv": cv2.__version__}
     return KeypointDB(list(deck.faces), np.vstack(descs), np.vstack(pts), np.concatenate(labels), back, meta)

@@ -66,9 +66,11 @@ def _write_raw(path: Path, db: KeypointDB, header: object, **arrays: np.ndarray)
         (lambda p, db: _write_raw(p, db, _good_header(db), descriptors=np.full_like(db.descriptors, np.nan)),
          "not finite"),
         (lambda p, db: _write_raw(p, db, _good_header(db), labels=db.labels.astype(str)), "inconsistent"),
+        (lambda p, db: _write_raw(p, db, _good_header(db), back=np.full((64, 64), 40, np.uint8)),
+         "card back is plain"),
     ],
     ids=["missing", "garbage", "truncated", "no header", "wrong format", "newer version", "inconsistent",
-         "list header", "1-d back", "empty back", "nan descriptors", "text labels"],
+         "list header", "1-d back", "empty back", "nan descriptors", "text labels", "plain back"],
 )
 def test_a_bad_database_file_is_refused_with_a_message_naming_it(tmp_path: Path, default_db, make, message) -> None:
     path = tmp_path / "db.npz"
@@ -105,3 +107,12 @@ def test_enrolment_reports_a_duplicated_face_as_too_alike_and_a_blank_one_as_too
     assert any("too alike apple" in p for p in reports["bell"].problems)
     assert any("too poor in keypoints" in p for p in reports["moon"].problems)
     assert not reports["cat"].problems and not reports["tree"].problems
+
+
+def test_a_deck_with_a_plain_back_is_refused_at_enrolment(default_deck) -> None:
+    import dataclasses
+
+    navy = np.zeros_like(default_deck.back)
+    navy[:] = (80, 20, 10)  # a plain navy back: its template would match any cell
+    with pytest.raises(DBError, match="card back is plain.*use a back with a pattern"):
+        enrol(dataclasses.replace(default_deck, back=navy), CARD_PX)
