@@ -148,6 +148,9 @@ class SphinxRecognizer:
                        f"scale), median {statistics.median(self._late_world_s):.2f} world s")
         if self.deck_problem:
             out.append(f"pocketsphinx: {self.deck_problem}")
+        uncalibrated = self.pipeline.calibration.meta.get("note")
+        if uncalibrated:  # the shipped calibration file is missing: confidences are not calibrated
+            out.append(f"pocketsphinx: confidence {uncalibrated}")
         return out
 
     def _deck_refused(self, note: str) -> None:

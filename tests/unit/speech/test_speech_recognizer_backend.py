@@ -264,3 +264,15 @@ def test_a_deck_the_grammar_cannot_take_is_refused_and_said_in_status(sim_settin
         assert svc.counters["deck_refused"] == 1 and "tree" in rec.pipeline.language.deck
     finally:
         rec.close()
+
+
+def test_a_missing_shipped_calibration_is_said_in_status(sim_settings, monkeypatch, tmp_path) -> None:
+    import services.speech.pipeline as pipeline_module
+
+    monkeypatch.setattr(pipeline_module, "CALIBRATION_FILE", tmp_path / "calibration.json")  # not there
+    monkeypatch.setattr("services.speech.confidence.CALIBRATION_FILE", tmp_path / "calibration.json")
+    rec, _, _ = make(sim_settings)
+    assert any("missing: uncalibrated N-best mass" in n for n in rec.notes())
+    monkeypatch.undo()
+    shipped, _, _ = make(sim_settings)
+    assert not any("uncalibrated" in n for n in shipped.notes())
