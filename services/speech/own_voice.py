@@ -22,16 +22,18 @@ _ENDS = ("completed", "interrupted", "failed")
 class OwnVoice:
     """Spans of wall time in which the robot's loudspeaker was playing."""
 
-    def __init__(self, time_scale: float, tail_s: float, keep: int = 64) -> None:
+    def __init__(self, time_scale: float, tail_s: float, keep: int = 64, room: bool = False) -> None:
         """Args:
-        time_scale: World seconds per wall second (``audio_s`` and ``tail_s`` are world seconds).
-        tail_s: Echo and reverberation after the last sample, world seconds.
+        time_scale: World seconds per wall second (``audio_s`` is in world seconds).
+        tail_s: Echo and reverberation after the last sample: world seconds, or wall seconds
+            with ``room`` (a real room's echo does not run faster under the time scale).
         keep: Spans remembered (the newest); older ones are forgotten.
+        room: The audio is a microphone's in a real room.
         """
         if time_scale <= 0:
             raise ValueError(f"time_scale must be positive, got {time_scale}")
         self.time_scale = time_scale
-        self.tail_ns = int(tail_s / time_scale * 1e9)
+        self.tail_ns = int(tail_s * 1e9) if room else int(tail_s / time_scale * 1e9)
         self.keep = keep
         self._spans: OrderedDict[str, list[int]] = OrderedDict()
 

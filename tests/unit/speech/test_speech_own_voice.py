@@ -75,3 +75,9 @@ def test_only_the_newest_spans_are_kept() -> None:
 def test_the_time_scale_must_be_positive() -> None:
     with pytest.raises(ValueError, match="time_scale"):
         OwnVoice(time_scale=0.0, tail_s=0.0)
+
+
+def test_a_real_rooms_echo_lasts_its_own_time_whatever_the_time_scale() -> None:
+    ov = OwnVoice(time_scale=8.0, tail_s=0.3, room=True)  # a microphone: the echo is physics
+    ov.on_action(started("a", 10.0, 4.0))  # 4 world s = 0.5 wall s at 8x
+    assert ov.spans() == [(10 * S, int(10.8 * S))]  # + 0.3 wall s, not 0.3 / 8
