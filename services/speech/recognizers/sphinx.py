@@ -94,7 +94,7 @@ class SphinxRecognizer:
         self.source = SOURCES.load(settings.source)(self, settings, seed=rng.getrandbits(32))
         ov = settings.own_voice
         on = ov.ignore == "always" or (ov.ignore == "auto" and self.source.hears_robot)
-        self.own_voice = OwnVoice(clock.time_scale, ov.tail_s, room=self.source.hears_robot) if on else None
+        self.own_voice = OwnVoice(clock.time_scale, ov.tail_s, room=self.source.real_time) if on else None
         if self.own_voice is not None:
             service.add_handler(topics.ACTUATION_ACTIONS, self._on_robot_action)  # type: ignore[attr-defined]
 

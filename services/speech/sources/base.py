@@ -118,6 +118,12 @@ class AudioSource:
         """Whether this source's audio can contain the robot's own voice (a room microphone)."""
         return False
 
+    @property
+    def real_time(self) -> bool:
+        """Whether its audio runs at wall-clock speed whatever the time scale (a microphone in a
+        real room, whose echo lasts its own time); simulated audio runs in world time."""
+        return False
+
     def start(self) -> None:
         """Begin delivering audio."""
 

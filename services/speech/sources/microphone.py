@@ -151,6 +151,11 @@ class MicrophoneSource(AudioSource):
         """True: the robot's loudspeaker is in the same room."""
         return True
 
+    @property
+    def real_time(self) -> bool:
+        """True: a person talks, and a room echoes, at 1x."""
+        return True
+
     def start(self) -> None:
         """Open the device (or report why not and retry later)."""
         try:

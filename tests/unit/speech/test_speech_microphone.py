@@ -399,3 +399,10 @@ def test_only_the_chosen_channels_make_the_signal_so_a_playback_reference_is_lef
 def test_a_channel_that_is_not_captured_is_refused_with_the_ones_that_are() -> None:
     with pytest.raises(ValueError, match=r"use_channels \[6\] not among the 6 captured channel\(s\) \(0-5\)"):
         MicrophoneSettings(channels=6, use_channels=[0, 6])
+
+
+def test_a_microphone_is_real_time_so_the_gate_keeps_the_rooms_echo_unscaled() -> None:
+    from services.speech.sources.base import AudioSource
+
+    assert MicrophoneSource(Host(), settings(), sd=FakeSoundDevice()).real_time
+    assert AudioSource.real_time.fget(object.__new__(AudioSource)) is False  # simulated audio: world time
