@@ -85,6 +85,7 @@ class RobotBrain:
         self._idle_timer: Any = None
         self._watchdog: Any = None
         self._orphaned: str | None = None  # a command actuation will never end (it died, or was gone)
+        self._actuation_gone = False  # seen going away, not seen back (never seen counts as there)
         self._second_card: Any = None
         self._settle_timer: Any = None
         self._held = HeldReaction(self.settings.outcome_settle_on_high)
@@ -370,6 +371,7 @@ class RobotBrain:
     def actuation_changed(self, alive: bool) -> None:
         """Actuation went away or came back: a line it had when it died will never end, so it is
         given up as soon as there is an actuation to say the next one."""
+        self._actuation_gone = not alive
         g = self.game
         if g is None or g.busy is None:
             return
@@ -626,7 +628,7 @@ class RobotBrain:
             emotion=emotion, gesture=composed.gesture, cell=composed.cell, face=composed.face,
             params=composed.params, urgent=urgent))
         # Sent while actuation is gone, it will never be said: given up when actuation appears.
-        self._orphaned = None if self.host.peers_alive.get(self.host.peer_key("actuation", self.robot)) else command_id
+        self._orphaned = command_id if self._actuation_gone else None
         self._arm_watchdog(command_id, self.settings.action_watchdog_s)
 
     def _arm_watchdog(self, command_id: str, world_s: float) -> None:

@@ -93,11 +93,10 @@ def test_a_line_whose_actuation_died_is_given_up_as_soon_as_actuation_is_back() 
 def test_a_line_sent_while_actuation_was_gone_is_given_up_when_it_appears() -> None:
     game = Game()
     game.host.policy.choose = lambda s: Choice("encourage")  # type: ignore[method-assign]
-    game.host.peers_alive["actuation@r1"] = False
+    game.brain.actuation_changed(False)  # gone, between two lines
     game.mismatch()
     game.host.settle_timers()[0].fn()
     sent = _busy(game)
-    game.host.peers_alive["actuation@r1"] = True
     game.brain.actuation_changed(True)
     g = game.brain.game
     assert g is not None and g.busy != sent
@@ -138,3 +137,12 @@ def test_a_failed_line_that_asked_nothing_leaves_an_open_question_open() -> None
     game.brain._perform(Choice("encourage"), trigger="idle")
     game.brain.action(ActionStatus(command_id=_busy(game), status="failed", t_ns=3))
     assert g.clarifier.awaiting_answer  # the question was said; only the encouragement failed
+
+
+def test_a_line_sent_before_actuation_was_ever_seen_is_not_given_up_when_it_first_appears() -> None:
+    # At start-up deliberation may not have heard actuation's token yet though actuation is
+    # there and takes the line: only a line sent after actuation was seen going is orphaned.
+    game = _talking()
+    line = _busy(game)
+    game.brain.actuation_changed(True)
+    assert _busy(game) == line and game.host.counters["actions_lost"] == 0
