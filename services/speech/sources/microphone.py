@@ -18,8 +18,10 @@ The microphone's audio is real time whatever the time scale (a person talks at 1
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -36,6 +38,10 @@ WATCH_S = 1.0
 """Seconds between checks that the open stream still delivers audio."""
 STALL_S = 2.0
 """A stream that delivered no block for this long has stopped (blocks come every ``block_s``)."""
+LEVEL_BLOCKS = 2000
+"""Blocks the input level is watched over (a minute at the default 30 ms)."""
+CLIP_LEVEL = 0.999
+"""A sample at or above this magnitude (of full scale) is clipped."""
 RETIME_S = 0.1
 """Audio that is this far behind or ahead of the wall clock starts a new stream stamped afresh
 (lost blocks, or a sound card's clock drifting from its nominal rate): well inside the 0.3 s
@@ -143,6 +149,7 @@ class MicrophoneSource(AudioSource):
         self.problem: str | None = None
         self.overflows = 0
         self.retimed = 0
+        self._levels: deque[tuple[float, float]] = deque(maxlen=LEVEL_BLOCKS)  # (peak, clipped share)
         self.blocks = 0
         self.lost = 0
 
@@ -280,6 +287,9 @@ class MicrophoneSource(AudioSource):
         x = np.asarray(indata, dtype=np.float32)
         if x.ndim == 2 and self.mic.use_channels is not None:
             x = x[:, self.mic.use_channels]
+        if x.size:
+            mag = np.abs(x)
+            self._levels.append((float(mag.max()), float((mag >= CLIP_LEVEL).mean())))
         mono = x.mean(axis=1) if x.ndim == 2 else x
         if self._resampler is not None:
             mono = self._resampler.process(mono)
@@ -322,5 +332,15 @@ class MicrophoneSource(AudioSource):
         if self.problem:
             return [f"microphone: {self.problem} (retrying every {RETRY_S:.0f} s{lost})"]
         retimed = f", re-timed {self.retimed} times" if self.retimed else ""
-        return [f"microphone: {self.device_name!r} at {self.rate} Hz, {self.blocks} blocks, "
-                f"{self.overflows} overflows{retimed}{lost}"]
+        notes = [f"microphone: {self.device_name!r} at {self.rate} Hz, {self.blocks} blocks, "
+                 f"{self.overflows} overflows{retimed}{lost}"]
+        levels = list(self._levels)
+        if levels:
+            peak = max(p for p, _ in levels)
+            clipped = sum(c for _, c in levels) / len(levels)
+            db = 20 * math.log10(peak) if peak > 0 else -math.inf
+            notes[0] += f", peak {db:.0f} dBFS over the last {len(levels) * self.mic.block_s:.0f} s"
+            if clipped > 0.001:
+                notes.append(f"microphone: clipping ({clipped:.1%} of samples at full scale): lower the input "
+                             "gain (alsamixer), or recognition rejects what it hears")
+        return notes

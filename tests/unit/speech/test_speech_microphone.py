@@ -406,3 +406,18 @@ def test_a_microphone_is_real_time_so_the_gate_keeps_the_rooms_echo_unscaled() -
 
     assert MicrophoneSource(Host(), settings(), sd=FakeSoundDevice()).real_time
     assert AudioSource.real_time.fget(object.__new__(AudioSource)) is False  # simulated audio: world time
+
+
+def test_the_notes_give_the_input_level_and_say_when_it_clips() -> None:
+    sd, host = FakeSoundDevice(), Host()
+    src, timers = _source(sd, host)
+    src.start()
+    stream = sd.opened[0]
+    stream.push(1.0)  # a 0.3 tone: about -10 dBFS
+    assert "peak -10 dBFS" in src.notes()[0] and len(src.notes()) == 1
+    loud = np.ones((stream.blocksize, stream.channels), np.float32)  # at full scale: clipped
+    for _ in range(10):
+        sd.now_ns += int(stream.blocksize / stream.samplerate * 1e9)
+        stream.callback(loud, stream.blocksize, None, None)
+    assert any(n.startswith("microphone: clipping") and "lower the input gain" in n for n in src.notes())
+    src.close()
