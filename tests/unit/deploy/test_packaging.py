@@ -57,7 +57,8 @@ def test_the_wheel_ships_every_profile_where_common_config_looks_for_it(wheel_fi
 
 
 def test_the_wheel_ships_the_systemd_units_and_the_env_example(wheel_files: set[str]) -> None:
-    for name in ("brian-robot.service", "brian-edge.service", "brian-router.service", "brian.env.example"):
+    for name in ("brian-robot.service", "brian-edge.service", "brian-router.service", "brian.env.example",
+                 "brian.logrotate"):
         assert f"deploy/systemd/{name}" in wheel_files
 
 

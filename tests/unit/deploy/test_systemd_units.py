@@ -157,3 +157,13 @@ def test_systemd_never_stops_restarting_a_unit(path: Path) -> None:
 def test_every_unit_starts_after_the_network_and_the_clock(unit: Path) -> None:
     u = parse_unit(unit)["Unit"]
     assert {"network-online.target", "time-sync.target"} <= set(u["After"]) & set(u["Wants"])
+
+
+def test_the_logs_the_units_write_are_rotated_in_place() -> None:
+    rules = (UNITS / "brian.logrotate").read_text()
+    for unit in UNITS.glob("*.service"):
+        u = parse_unit(unit)["Service"]
+        if "--log-dir" in u["ExecStart"][0]:  # the router logs to the journal
+            assert u["LogsDirectory"] == ["brian"] and "--log-dir /var/log/brian" in u["ExecStart"][0]
+    assert "/var/log/brian/*.log {" in rules
+    assert "copytruncate" in rules  # the services hold their logs open: moving them would lose what follows
