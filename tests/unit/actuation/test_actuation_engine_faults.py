@@ -95,9 +95,9 @@ def test_a_voice_espeak_does_not_have_is_refused_at_start(tmp_path: Path) -> Non
 
 
 def test_a_hung_engine_behind_a_wrapper_is_killed_whole_and_the_next_line_is_said(rig_factory, tmp_path: Path) -> None:
-    rig = rig_factory(limits={"synth_timeout_s": 0.5})
+    rig = rig_factory(limits={"synth_timeout_s": 1.0})  # room for the real espeak-ng of the next line
     bad, good = _say_then_recover(rig, _wrapper_that_hangs(tmp_path))
-    assert bad.status == "failed" and "synthesis took over 0.5 s" in (bad.error or "")
+    assert bad.status == "failed" and "synthesis took over 1 s" in (bad.error or "")
     assert good.status == "completed"
 
 
@@ -125,7 +125,7 @@ def test_audio_output_that_cannot_open_leaves_no_engine_running(rig_factory, tmp
 
 
 SLOW = WAV_HEADER + '''\
-for _ in range(12):  # 1.2 s of audio, handed over as it is made, over 1.2 s
+for _ in range(20):  # 2 s of audio, handed over as it is made, over 2 s
     out.write(b"\\x10\\x00" * (rate // 10))
     out.flush()
     time.sleep(0.1)
@@ -136,9 +136,9 @@ def test_a_slow_engine_that_keeps_streaming_is_not_cut_off_by_the_timeout(rig_fa
     path = tmp_path / "espeak-slow"
     path.write_text(f"#!{sys.executable}\n" + SLOW)
     path.chmod(0o755)
-    rig = rig_factory(limits={"synth_timeout_s": 0.5})
+    rig = rig_factory(limits={"synth_timeout_s": 1.0})  # under the 2 s it takes, over any pause in it
     rig.svc.voice.synth.exe = str(path)
     rig.send(cmd("a", "A long line that a slow engine makes a little at a time."))
     end = rig.pump_until(lambda: rig.ended("a"))
     assert end.status == "completed", end.error
-    assert rig.status("a", "started").audio_s == pytest.approx(1.2, abs=0.01)
+    assert rig.status("a", "started").audio_s == pytest.approx(2.0, abs=0.01)
