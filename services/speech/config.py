@@ -152,7 +152,8 @@ class OwnVoiceSettings(Section):
     Attributes:
         ignore: ``auto`` (the default): when the source can hear the robot (a microphone; the
             ``sim`` source with ``robot_echo_db`` set); ``always``; ``never``.
-        tail_s: Echo after the robot's last sample that still counts as its voice (world s).
+        tail_s: Echo after the robot's last sample that still counts as its voice: world seconds
+            for simulated audio, wall seconds for a microphone (a real room echoes at 1x).
         max_overlap: An utterance more than this share of which fell while the robot was
             speaking is dropped (counted ``own_voice_ignored``) rather than published.
     """
