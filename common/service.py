@@ -352,8 +352,8 @@ class Service:
                     self._dispatch(item)
                 except Exception:  # noqa: BLE001 - one bad item must not end the service's loop
                     self.counters["handler_errors"] += 1
-                    self._log_failure(f"item:{item.kind}", "%s: an inbox item (%s %s) could not be handled",
-                                      self.name, item.kind, item.key)
+                    self._log_limited(f"item:{item.kind}", logging.ERROR, "%s: an inbox item (%s %s) could not "
+                                      "be handled", self.name, item.kind, item.key, exc_info=True)
                 finally:
                     self._inbox.settle()
 
@@ -399,14 +399,16 @@ class Service:
         except Exception:  # noqa: BLE001 - one bad handler must not stop the service
             self.counters["handler_errors"] += 1
             name = getattr(fn, "__name__", repr(fn))
-            self._log_failure(f"handler:{name}", "%s: handler %s failed", self.name, name)
+            self._log_limited(f"handler:{name}", logging.ERROR, "%s: handler %s failed", self.name, name,
+                              exc_info=True)
 
-    def _log_failure(self, what: str, msg: str, *args: object) -> None:
-        """Log a failure with its traceback: the first few of each kind, then every 1000th (a
-        timer failing at 2 Hz would otherwise write 170,000 tracebacks a day); counted always."""
-        n = self._log_counts[what] = self._log_counts[what] + 1
+    def _log_limited(self, key: str, level: int, fmt: str, *args: object, logger: logging.Logger | None = None,
+                     exc_info: bool = False) -> None:
+        """Log the first few of each ``key``, then every 1000th, with the count so far (a timer
+        failing at 2 Hz would otherwise write 170,000 tracebacks a day; the counters count all)."""
+        n = self._log_counts[key] = self._log_counts[key] + 1
         if n <= _LOG_FIRST_N or n % 1000 == 0:
-            log.exception(msg + " (%d so far)", *args, n)
+            (logger or log).log(level, fmt + " (%d so far)", *args, n, exc_info=exc_info)
 
     def _reject(self, where: str, key: str, payload: bytes, err: DecodeError) -> None:
         self.counters[f"rejected.{err.reason}"] += 1
@@ -415,9 +417,8 @@ class Service:
             src = decode_envelope(payload)[0].src
         except DecodeError:
             src = "?"
-        n = self._log_counts[err.reason] = self._log_counts[err.reason] + 1
-        if n <= _LOG_FIRST_N or n % 1000 == 0:
-            log.warning("%s: rejected %s on %s from %s: %s (%d so far)", self.name, where, key, src, err, n)
+        self._log_limited(f"rejected:{err.reason}", logging.WARNING, "%s: rejected %s on %s from %s: %s",
+                          self.name, where, key, src, err)
 
     def _dispatch(self, item: InboxItem) -> None:
         if item.kind == "call":
@@ -465,7 +466,8 @@ class Service:
             req.error(exc.code, str(exc))
         except Exception as exc:  # noqa: BLE001 - the querier gets an error reply, never silence
             self.counters["handler_errors"] += 1
-            self._log_failure(f"query:{req.key}", "%s: query %s failed", self.name, req.key)
+            self._log_limited(f"query:{req.key}", logging.ERROR, "%s: query %s failed", self.name, req.key,
+                              exc_info=True)
             req.error("internal", f"{type(exc).__name__}: {exc}")
 
     def _on_liveliness(self, item: InboxItem) -> None:
@@ -485,7 +487,7 @@ class Service:
     @_inline
     def _serve_status(self, req: StatusRequest, env: Envelope | None) -> ServiceStatus:
         # A process serving many robots can have more notes, counters or peers than a status
-        # holds: the excess is summarised, never a status that fails to build.
+        # holds: notes and counters are summarised, peers cut, never a status that fails to build.
         notes = [n if len(n) <= MAX_NOTE_CHARS else n[: MAX_NOTE_CHARS - 1] + "…" for n in self.status_notes()]
         if len(notes) > MAX_NOTES:
             notes = [*notes[: MAX_NOTES - 1], f"... and {len(notes) - MAX_NOTES + 1} more notes"]

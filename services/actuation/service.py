@@ -174,7 +174,8 @@ class ActuationService(Service):
         if problem is not None:
             self._refuse(cmd.command_id, problem, cmd, env.src)
             return
-        if any(c.command_id == cmd.command_id for c in (*([self.current.cmd] if self.current else []), *self.queue)):
+        running = self.current.cmd.command_id if self.current is not None else None
+        if cmd.command_id == running or any(c.command_id == cmd.command_id for c in self.queue):
             # Not performed twice, and not answered either: a report would name the first one,
             # whose sender would take it for that command's end.
             self.counters["commands.duplicate"] += 1

@@ -11,7 +11,6 @@ and both are logged (the first 20 of each reason, then every 1000th).
 from __future__ import annotations
 
 import logging
-from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -31,7 +30,6 @@ from services.physio.timeline import Entry, PhysioCore, SampleEntry
 
 log = logging.getLogger(__name__)
 
-_LOG_FIRST_N = 20
 _NS_PER_S = 1_000_000_000
 # Rejections that are the sensor's normal behaviour, not garbage: logged at INFO.
 _ROUTINE = frozenset({Reason.ARTEFACT, Reason.NO_CONTACT, Reason.NO_VALUE})
@@ -55,7 +53,6 @@ class PhysioService(Service):
         self.settings = self.config.physio
         self.clock = WorldClock(self.config.common.time_scale)
         self._late_ns = round(self.settings.late_reading_s * _NS_PER_S)
-        self._physio_logs: Counter[str] = Counter()
         self.source: HeartRateSource = SOURCES.load(self.settings.source)(self, self.settings)
         self.pipeline_config = self.source.pipeline_config() or self.settings.pipeline
         self.recorder: Recorder | None = None
@@ -141,7 +138,7 @@ class PhysioService(Service):
             self.counters["reading_rejected"] += 1
             self.counters["reading_rejected.future"] += 1
             self._log_limited("reading.future", logging.WARNING, "physio: rejected reading %r stamped %.0f s "
-                              "ahead of this clock (t=%.2f s): future", bpm, ahead_ns / 1e9, t_ns / 1e9)
+                              "ahead of this clock (t=%.2f s): future", bpm, ahead_ns / 1e9, t_ns / 1e9, logger=log)
             return
         entries = self.core.feed(t_ns, bpm, contact)
         reason = self.core.pipeline.last_rejection
@@ -152,7 +149,7 @@ class PhysioService(Service):
             self.counters[f"reading_rejected.{reason.value}"] += 1
             level = logging.INFO if reason in _ROUTINE else logging.WARNING
             self._log_limited(f"reading.{reason.value}", level, "physio: rejected reading %r at t=%.2f s: %s",
-                              bpm, t_ns / 1e9, reason.value)
+                              bpm, t_ns / 1e9, reason.value, logger=log)
         self._publish(entries)
 
     def tick(self, t_ns: int) -> None:
@@ -168,8 +165,8 @@ class PhysioService(Service):
         """Count and log input the source could not use."""
         self.counters["source_rejected"] += 1
         self.counters[f"source_rejected.{reason}"] += 1
-        self._log_limited(reason, logging.WARNING, "physio: %s source rejected input (%s): %s",
-                          self.settings.source, reason, detail)
+        self._log_limited(f"source.{reason}", logging.WARNING, "physio: %s source rejected input (%s): %s",
+                          self.settings.source, reason, detail, logger=log)
 
     def source_event(self, event: str, detail: str, *, warning: bool = False) -> None:
         """Count and log a change of the device's state."""
@@ -192,11 +189,6 @@ class PhysioService(Service):
     def _live_now(self) -> int:
         # Behind now by the allowance, so that a reading still on its way is not out of order.
         return max(0, self.clock.world_ns() - self._late_ns)
-
-    def _log_limited(self, key: str, level: int, fmt: str, *args: Any) -> None:
-        n = self._physio_logs[key] = self._physio_logs[key] + 1
-        if n <= _LOG_FIRST_N or n % 1000 == 0:
-            log.log(level, fmt + " (%d so far)", *args, n)
 
     def _publish(self, entries: list[Entry]) -> None:
         wall: Callable[[int], int] = self.source.to_wall_ns

@@ -250,16 +250,14 @@ class FrameAnalyser:
                 # The whole view changed at once: the camera was bumped (or the light changed).
                 self.counters["board_mass_change"] += 1
                 pose = self.pose
+                # Until the board is found in this view, the cells at the old pose may be anything
+                # (the light off, the camera turned away): nothing is read from them.
+                self._view_lost = True
                 self._find_board(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), periodic=True)
                 if self.board_problem is not None:
-                    # Not found: the cells at the old pose may be anything (the light off, the
-                    # camera turned away), so nothing is read from them until the board is seen.
-                    self._view_lost = True
-                    self.board_problem = self.board_problem.split("; the pose found earlier")[0] + (
-                        " after the whole view changed (camera moved, or the light?): every cell is occluded "
-                        "until the board is seen again")
                     self.counters["frames_view_lost"] += 1
                     return [OCCLUDED] * N_CELLS
+                self._view_lost = False
                 if self.pose is not pose:
                     rect = self.top.warp(bgr, self.pose)
                     grey = cv2.cvtColor(rect, cv2.COLOR_BGR2GRAY)

@@ -15,14 +15,8 @@ from services.deliberation.config import DeliberationSettings
 from services.deliberation.policy import Choice
 from tests.unit.services.test_delib_clarification import hyp, utt
 from tests.unit.services.test_delib_outcome_settle import TIME_SCALE, Game
-
-
-def _stops(game: Game) -> list:
-    return [m for topic, m in game.host.published if topic == topics.DELIB_STOP]
-
-
-def _commands(game: Game) -> list:
-    return [m for topic, m in game.host.published if topic == topics.DELIB_BEHAVIOUR]
+from tests.unit.services.test_delib_overtaken import commands as _commands
+from tests.unit.services.test_delib_overtaken import stops as _stops
 
 
 def _busy(game: Game) -> str:

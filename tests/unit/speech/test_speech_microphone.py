@@ -59,9 +59,13 @@ class FakeInputStream:
         t = np.arange(n) / self.samplerate
         x = (0.3 * np.sin(2 * np.pi * hz * t)).astype(np.float32)
         for i in range(0, n, self.blocksize):
-            block = np.repeat(x[i:i + self.blocksize, None], self.channels, axis=1)
-            self.sd.now_ns += int(len(block) / self.samplerate * clock_rate * 1e9)
-            self.callback(block, len(block), None, status if i == 0 else None)
+            self.send(np.repeat(x[i:i + self.blocksize, None], self.channels, axis=1), clock_rate,
+                      status if i == 0 else None)
+
+    def send(self, block: np.ndarray, clock_rate: float = 1.0, status: object = None) -> None:
+        """One block, as PortAudio hands it over once it has been recorded (the clock moves on)."""
+        self.sd.now_ns += int(len(block) / self.samplerate * clock_rate * 1e9)
+        self.callback(block, len(block), None, status)
 
 
 class Status:
@@ -389,8 +393,7 @@ def test_only_the_chosen_channels_make_the_signal_so_a_playback_reference_is_lef
     block = np.zeros((stream.blocksize, 6), np.float32)
     block[:, 0] = 0.25  # the processed signal
     block[:, 5] = 1.0  # the robot's own voice, fed back as the playback reference
-    sd.now_ns += int(stream.blocksize / stream.samplerate * 1e9)
-    stream.callback(block, stream.blocksize, None, None)
+    stream.send(block)
     src.close()
     (chunk,) = [c for c in host.chunks if c.samples is not None]
     assert np.allclose(chunk.samples, 0.25)
@@ -417,7 +420,6 @@ def test_the_notes_give_the_input_level_and_say_when_it_clips() -> None:
     assert "peak -10 dBFS" in src.notes()[0] and len(src.notes()) == 1
     loud = np.ones((stream.blocksize, stream.channels), np.float32)  # at full scale: clipped
     for _ in range(10):
-        sd.now_ns += int(stream.blocksize / stream.samplerate * 1e9)
-        stream.callback(loud, stream.blocksize, None, None)
+        stream.send(loud)
     assert any(n.startswith("microphone: clipping") and "lower the input gain" in n for n in src.notes())
     src.close()

@@ -206,10 +206,16 @@ def test_a_camera_never_opened_is_not_called_stalled(tmp_path: Path) -> None:
     assert src.problem == "the camera has not been opened yet"
 
 
-def test_opencv_gives_up_on_a_silent_camera_in_seconds_not_ten() -> None:
+@pytest.mark.parametrize(("given", "kept"), [(None, "2"), ("7", "7")])
+def test_opencv_gives_up_on_a_silent_camera_in_seconds_not_ten_unless_told_otherwise(given, kept) -> None:
     import os
+    import subprocess
+    import sys
 
-    import services.vision.sources.camera  # noqa: F401 - sets the default at import
-
-    assert os.environ["OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT"].isdigit()
-    assert int(os.environ["OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT"]) <= 10
+    env = {k: v for k, v in os.environ.items() if k != "OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT"}
+    if given is not None:
+        env["OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT"] = given
+    out = subprocess.run([sys.executable, "-c", "import os, services.vision.sources.camera; "
+                          "print(os.environ['OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT'])"],
+                         env=env, capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == kept
