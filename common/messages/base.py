@@ -109,20 +109,19 @@ def now_ns() -> int:
 
 def encode(msg: Message, *, src: str, seq: int, corr: str | None = None, ts_ns: int | None = None) -> bytes:
     """Pack ``msg`` into its msgpack envelope."""
-    return msgpack.packb(
-        {
-            "kind": msg.KIND,
-            "v": msg.VERSION,
-            "src": src,
-            "seq": seq,
-            "ts_ns": now_ns() if ts_ns is None else ts_ns,
-            "corr": corr,
-            # model_dump(mode="python") without its wrapper: keeps bytes as bytes (mode="json"
-            # fails on binary payloads).
-            "data": msg.__pydantic_serializer__.to_python(msg),
-        },
-        use_bin_type=True,
-    )
+    compiled = _codec_for(type(msg)) is not None
+    envelope = {
+        "kind": msg.KIND,
+        "v": msg.VERSION,
+        "src": src,
+        "seq": seq,
+        "ts_ns": now_ns() if ts_ns is None else ts_ns,
+        "corr": corr,
+        # A compiled model's fields are plain values already; otherwise model_dump(mode="python")
+        # without its wrapper: keeps bytes as bytes (mode="json" fails on binary payloads).
+        "data": msg.__dict__ if compiled else msg.__pydantic_serializer__.to_python(msg),
+    }
+    return _encode_envelope(envelope) if compiled else msgpack.packb(envelope, use_bin_type=True)
 
 
 def _unpack(raw: bytes) -> dict[str, Any]:
@@ -168,17 +167,25 @@ def decode_envelope(raw: bytes) -> tuple[Envelope, dict[str, Any]]:
     return Envelope(kind, v, src, seq, ts_ns, corr), obj["data"]
 
 
-def decode(raw: bytes, expect: type[Message] | None = None) -> tuple[Envelope, Message]:
+def decode(raw: bytes, expect: type[Message] | None = None, *, compiled: bool = True) -> tuple[Envelope, Message]:
     """Decode and validate a message.
 
     Args:
         raw: The payload bytes.
         expect: If given, the message must be of this model's kind (any registered version).
+        compiled: Try ``expect``'s compiled codec first (:mod:`common.messages.compiled`); False
+            takes the pydantic path only, which gives the same result (for comparisons).
 
     Raises:
         DecodeError: naming what was wrong.
     """
-    env, data = decode_envelope(raw)
+    if compiled and expect is not None:
+        codec = _codec_for(expect)
+        if codec is not None:
+            done = codec.decode(raw)
+            if done is not None:
+                return done
+    env, data = decode_envelope(raw)  # the pydantic path: everything else, and every error
     if expect is not None and env.kind != expect.KIND:
         raise DecodeError("wrong_kind", f"expected {expect.KIND!r}, got {env.kind!r}")
     model = lookup(env.kind, env.v)
@@ -256,3 +263,8 @@ def describe_validation_error(exc: ValidationError, data: Any) -> str:
 def is_finite(x: float) -> bool:
     """True for a finite float (helper for validators of sensor values)."""
     return math.isfinite(x)
+
+
+# At the end: the compiled codec is built from the names above.
+from common.messages.compiled import codec_for as _codec_for  # noqa: E402
+from common.messages.compiled import encode_envelope as _encode_envelope  # noqa: E402
