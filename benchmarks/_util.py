@@ -106,6 +106,7 @@ def machine_info() -> dict[str, Any]:
         "python": platform.python_version(),
         "zenoh": _version("eclipse-zenoh"),
         "msgpack": _version("msgpack"),
+        "msgspec": _version("msgspec"),
         "pydantic": _version("pydantic"),
         "loadavg_1m_start": round(os.getloadavg()[0], 2),
         "cpu_idle": cpu_idle(),
