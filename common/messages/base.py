@@ -121,7 +121,12 @@ def encode(msg: Message, *, src: str, seq: int, corr: str | None = None, ts_ns: 
         # without its wrapper: keeps bytes as bytes (mode="json" fails on binary payloads).
         "data": msg.__dict__ if compiled else msg.__pydantic_serializer__.to_python(msg),
     }
-    return _encode_envelope(envelope) if compiled else msgpack.packb(envelope, use_bin_type=True)
+    if compiled:
+        try:
+            return _encode_envelope(envelope)
+        except TypeError:  # an envelope argument msgspec will not pack (a str subclass): as before
+            pass
+    return msgpack.packb(envelope, use_bin_type=True)
 
 
 def _unpack(raw: bytes) -> dict[str, Any]:

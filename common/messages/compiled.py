@@ -12,16 +12,19 @@ query, `docs/benchmarks.md`, "deliberation").
 Two rules keep it exactly as strict as the pydantic path:
 
 - **It only ever accepts.** A payload it does not decode, for any reason (out of bounds, a type
-  pydantic would coerce, another version, trailing bytes), goes to the pydantic path, which
-  accepts it or names what is wrong as it always has. So every error is still pydantic's.
-- **What it cannot translate, it does not compile.** A model with a validator function, an
-  alias, a nested model, a computed field, a config option other than ``allow_inf_nan`` and
-  ``extra`` (which must be ``forbid``), or any schema key not handled below, has no compiled
-  form and always takes the pydantic path.
+  pydantic would coerce, another version, trailing bytes, an envelope with keys of its own,
+  whose values msgspec would skip unchecked), goes to the pydantic path, which accepts it or
+  names what is wrong as it always has. So every error is still pydantic's.
+- **What it cannot translate, it does not compile.** A model with a validator function or a
+  serializer, an alias, a nested model, a computed field, a map with a minimum length (msgspec
+  counts a duplicate key twice), a config option other than ``allow_inf_nan`` and ``extra``
+  (which must be ``forbid``), or any schema key not handled below, has no compiled form and
+  always takes the pydantic path.
 
 ``tests/contract/test_compiled_codec.py`` checks, for every kind's example and every out-of-bounds
 mutation of it, and for a seeded fuzz of type swaps, that the two paths agree: the same message,
-the same envelope, the same bytes.
+the same envelope, the same bytes. (A review's differential fuzz of 1.2 million payloads found
+the envelope's extra keys, the map minimum and the serializer; each has its test.)
 
 A decoded message is a true instance of its model, built without validating again. It differs
 from a validated one in one respect only: ``model_fields_set`` holds every field (nothing in
@@ -30,6 +33,7 @@ Brian reads it).
 
 from __future__ import annotations
 
+import logging
 import sys
 from typing import Annotated, Any, Literal, Optional, Union
 
@@ -46,7 +50,9 @@ from common.messages.base import (
 
 _MAX_FLOAT = sys.float_info.max
 _CONFIG_KEYS = frozenset({"title", "allow_inf_nan", "extra_fields_behavior"})
+_MODEL_KEYS = frozenset({"type", "cls", "config", "custom_init", "metadata", "ref", "root_model", "schema"})
 _setattr = object.__setattr__
+log = logging.getLogger(__name__)
 
 
 class NotCompilable(Exception):
@@ -61,6 +67,12 @@ def _known(schema: dict[str, Any], allowed: set[str]) -> None:
 
 def _meta(**bounds: Any) -> Any:
     given = {k: v for k, v in bounds.items() if v is not None}
+    # pydantic may hold both bounds of a side (``Annotated[Count, Field(gt=0)]`` is ge=0 and gt=0);
+    # msgspec takes one: keep the tighter.
+    if "ge" in given and "gt" in given:
+        del given["ge" if given["gt"] >= given["ge"] else "gt"]
+    if "le" in given and "lt" in given:
+        del given["le" if given["lt"] <= given["le"] else "lt"]
     return msgspec.Meta(**given) if given else None
 
 
@@ -88,7 +100,7 @@ def _field_type(schema: dict[str, Any], allow_inf_nan: bool) -> Any:
             bounds["ge"] = -_MAX_FLOAT
         if bounds["le"] is None and bounds["lt"] is None:
             bounds["le"] = _MAX_FLOAT
-        return Annotated[float, msgspec.Meta(**{k: v for k, v in bounds.items() if v is not None})]
+        return Annotated[float, _meta(**bounds)]
     if t == "bool":
         _known(schema, {"strict"})
         return bool
@@ -111,6 +123,8 @@ def _field_type(schema: dict[str, Any], allow_inf_nan: bool) -> Any:
         _known(schema, {"keys_schema", "values_schema", "min_length", "max_length", "strict"})
         if "keys_schema" not in schema or "values_schema" not in schema:
             raise NotCompilable("a map of anything")
+        if schema.get("min_length"):  # msgspec counts pairs on the wire, pydantic keys after duplicates merge
+            raise NotCompilable("a map with a minimum length")
         keys = _field_type(schema["keys_schema"], allow_inf_nan)
         values = _field_type(schema["values_schema"], allow_inf_nan)
         return _annotated(dict[keys, values],  # type: ignore[valid-type]
@@ -127,8 +141,10 @@ def _struct_for(model: type[Message]) -> type[msgspec.Struct]:
     if lookup(model.KIND, model.VERSION) is not model:  # the pydantic path decodes only registered kinds
         raise NotCompilable(f"{model.__name__} is not the registered model of {model.KIND!r} v{model.VERSION}")
     schema = model.__pydantic_core_schema__
-    if schema.get("type") != "model" or schema.get("custom_init") or schema.get("root_model") or "post_init" in schema:
+    if schema.get("type") != "model" or schema.get("custom_init") or schema.get("root_model"):
         raise NotCompilable(f"a {schema.get('type')} schema (a validator, a custom init or a root model)")
+    if set(schema) - _MODEL_KEYS:  # a model serializer, a post-init hook
+        raise NotCompilable(f"model schema keys {sorted(set(schema) - _MODEL_KEYS)}")
     config = schema.get("config", {})
     if set(config) - _CONFIG_KEYS or config.get("extra_fields_behavior") != "forbid":
         raise NotCompilable(f"config {sorted(set(config) - {'title'})}")
@@ -175,7 +191,10 @@ class CompiledCodec:
             ("ts_ns", Annotated[int, msgspec.Meta(ge=0)]),
             ("corr", Optional[Annotated[str, msgspec.Meta(max_length=MAX_CORR_CHARS)]]),
             ("data", data),
-        ])  # unknown envelope keys are ignored, as the pydantic path ignores them
+            # An envelope with keys of its own goes to the pydantic path: msgspec would skip
+            # their values unchecked, where msgpack refuses a non-string map key or invalid
+            # UTF-8 anywhere in the payload.
+        ], forbid_unknown_fields=True)
         try:
             self._decoder = msgspec.msgpack.Decoder(envelope)
         except (TypeError, ValueError) as exc:  # a type or bound msgspec cannot express
@@ -190,7 +209,7 @@ class CompiledCodec:
             return None
         try:
             env = self._decoder.decode(raw)
-        except (msgspec.DecodeError, msgspec.ValidationError):
+        except Exception:  # noqa: BLE001 - anything (a str, deep nesting): the pydantic path names it
             return None
         if env.kind != self._kind or env.v != self._version:
             return None
@@ -216,6 +235,9 @@ def codec_for(model: type[Message]) -> CompiledCodec | None:
         codec: CompiledCodec | None = CompiledCodec(model)
     except NotCompilable:
         codec = None
+    except Exception:  # noqa: BLE001 - msgspec refused the translation (a non-empty mutable default)
+        log.debug("no compiled codec for %s", model.__name__, exc_info=True)
+        codec = None
     _CODECS[model] = codec
     return codec
 
@@ -224,8 +246,8 @@ def why_not_compiled(model: type[Message]) -> str | None:
     """Why ``model`` has no compiled codec (None if it has one); for tests and docs."""
     try:
         CompiledCodec(model)
-    except NotCompilable as exc:
-        return str(exc)
+    except Exception as exc:  # noqa: BLE001 - NotCompilable, or what msgspec refused
+        return f"{exc}" if isinstance(exc, NotCompilable) else f"{type(exc).__name__}: {exc}"
     return None
 
 

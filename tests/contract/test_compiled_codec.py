@@ -125,13 +125,24 @@ def test_a_seeded_fuzz_of_wrong_values_in_every_field_never_makes_the_paths_disa
 
 @pytest.mark.parametrize(("envelope", "data"), [
     ({"v": 1}, None), ({"kind": "deliberation.policy_reply"}, None), ({"seq": -1}, None), ({"ts_ns": True}, None),
-    ({"src": "s" * 65}, None), ({"corr": "c" * 129}, None), ({"corr": 5}, None), ({"extra": 1}, None),
+    ({"src": "s" * 65}, None), ({"corr": "c" * 129}, None), ({"corr": 5}, None),
     ({}, []), ({}, "state"),
 ])
 def test_the_envelope_is_checked_as_the_pydantic_path_checks_it(envelope: dict, data: Any) -> None:
     body = {"user_id": "u", "state": {"face_up": 1}} if data is None else data
-    assert _agree(PolicyRequest, _raw(PolicyRequest.KIND, PolicyRequest.VERSION, body, envelope)) == (
-        "compiled" if envelope == {"extra": 1} else "pydantic")
+    assert _agree(PolicyRequest, _raw(PolicyRequest.KIND, PolicyRequest.VERSION, body, envelope)) == "pydantic"
+
+
+@pytest.mark.parametrize("extra", [1, {1: 2}, "\udc80".encode("utf-8", "surrogatepass")])
+def test_an_envelope_with_keys_of_its_own_goes_to_the_pydantic_path(extra: Any) -> None:
+    # Even a harmless one: msgspec would skip the value unchecked, and msgpack refuses a
+    # non-string map key or invalid UTF-8 anywhere (found by a differential fuzz).
+    raw = _raw(PolicyRequest.KIND, PolicyRequest.VERSION, {"state": {}}, {"extra": extra})
+    if isinstance(extra, bytes):
+        raw = raw.replace(b"\xc4\x03" + extra, b"\xa3" + extra)  # as a str: invalid UTF-8
+    assert _agree(PolicyRequest, raw) == "pydantic"
+    if extra == 1:
+        assert decode(raw, expect=PolicyRequest)[1] == PolicyRequest()
 
 
 def test_trailing_bytes_a_missing_envelope_field_and_oversize_payloads_take_the_pydantic_path() -> None:
@@ -188,3 +199,85 @@ def test_a_model_the_codec_cannot_translate_or_that_is_not_registered_is_not_com
     assert _agree(_Plain, _raw(_Plain.KIND, 1, {"x": 1.0, "y": -1e308})) == "compiled"
     assert _agree(_Plain, _raw(_Plain.KIND, 1, {"x": 1.0, "n": 3.0})) == "pydantic"  # pydantic coerces 3.0
     assert decode(_raw(_Plain.KIND, 1, {"x": 1.0, "n": 3.0}), expect=_Plain)[1].n == 3
+
+
+def test_msgpack_oddities_get_the_same_answer_from_both_paths() -> None:
+    base = {"kind": PolicyRequest.KIND, "v": PolicyRequest.VERSION, "src": "t", "seq": 1, "ts_ns": 1, "corr": None}
+    good = msgpack.packb({**base, "data": {"user_id": "ab", "state": {}}}, use_bin_type=True)
+    odd = {
+        "invalid UTF-8": good.replace(b"\xa2ab", b"\xa2\xff\xfe"),
+        "an ext type": msgpack.packb({**base, "data": {"user_id": msgpack.ExtType(5, b"xx")}}),
+        "a timestamp": msgpack.packb({**base, "data": {"user_id": msgpack.Timestamp(1, 0)}}),
+        "bin for str": msgpack.packb({**base, "data": {"user_id": b"ab"}}, use_bin_type=True),
+        "str for bin (old spec)": msgpack.packb({**base, "data": {"user_id": b"ab"}}, use_bin_type=False),
+    }
+    answers = {name: _agree(PolicyRequest, raw) for name, raw in odd.items()}
+    assert answers["invalid UTF-8"] == answers["an ext type"] == answers["a timestamp"] == "pydantic"
+    # Single-precision floats are read as the same Python float by both.
+    hr = next(m for m in EXAMPLES if m.KIND == "physio.heart_rate")
+    raw = msgpack.packb({**base, "kind": hr.KIND, "v": hr.VERSION, "data": hr.model_dump()}, use_single_float=True)
+    assert _agree(type(hr), raw) == "compiled"
+
+
+def test_input_that_is_not_msgpack_or_nests_deeply_is_a_decode_error_not_a_crash() -> None:
+    with pytest.raises(DecodeError, match="malformed"):
+        decode("not bytes", expect=PolicyRequest)  # type: ignore[arg-type]
+    deep = b"\x91" * 100_000 + b"\xc0"  # a list in a list ... 100,000 deep (msgpack refuses past 1,023)
+    head = {"kind": PolicyRequest.KIND, "v": PolicyRequest.VERSION, "src": "t", "seq": 1, "ts_ns": 1, "corr": None}
+    pairs = b"".join(msgpack.packb(k) + msgpack.packb(v) for k, v in head.items())
+    in_a_field = b"\x87" + pairs + msgpack.packb("data") + b"\x81" + msgpack.packb("state") + deep
+    in_an_extra_key = b"\x88" + pairs + msgpack.packb("data") + b"\x80" + msgpack.packb("extra") + deep
+    for raw in (in_a_field, in_an_extra_key):
+        assert codec_for(PolicyRequest).decode(raw) is None
+        with pytest.raises(DecodeError, match="malformed"):
+            decode(raw, expect=PolicyRequest)
+
+
+def test_an_envelope_argument_msgspec_will_not_pack_is_packed_as_before() -> None:
+    class Name(str):
+        pass
+
+    raw = encode(PolicyRequest(), src=Name("svc"), seq=1, ts_ns=5)
+    assert raw == msgpack.packb({"kind": PolicyRequest.KIND, "v": PolicyRequest.VERSION, "src": "svc", "seq": 1,
+                                 "ts_ns": 5, "corr": None, "data": {"user_id": None, "state": {}}}, use_bin_type=True)
+
+
+def test_what_msgspec_would_check_differently_is_not_compiled_and_both_bounds_of_a_side_are_kept(monkeypatch) -> None:
+    from typing import Annotated
+
+    from pydantic import model_serializer
+
+    from common.messages.fields import Count
+
+    class _MinMap(Message):
+        KIND, VERSION = "test.min_map", 1
+        d: dict[str, int] = Field(min_length=2, max_length=4)  # duplicate keys merge before pydantic counts
+
+    class _Serialised(Message):
+        KIND, VERSION = "test.serialised", 1
+        s: str = Field(max_length=8)
+
+        @model_serializer
+        def _upper(self) -> dict:
+            return {"s": self.s.upper()}
+
+    class _MutableDefault(Message):
+        KIND, VERSION = "test.mutable_default", 1
+        xs: list[int] = Field(default=[1], max_length=4)
+
+    class _Positive(Message):
+        KIND, VERSION = "test.positive", 1
+        n: Annotated[Count, Field(gt=0)]  # pydantic keeps ge=0 and gt=0
+
+    monkeypatch.setattr(compiled, "_CODECS", {})
+    for model in (_MinMap, _Serialised, _MutableDefault, _Positive):
+        monkeypatch.setitem(base._REGISTRY, (model.KIND, 1), model)
+    assert "minimum length" in why_not_compiled(_MinMap)
+    assert "serialization" in why_not_compiled(_Serialised)
+    assert why_not_compiled(_MutableDefault)
+    assert codec_for(_MutableDefault) is None and decode(encode(_MutableDefault(), src="t", seq=1),
+                                                         expect=_MutableDefault)[1].xs == [1]
+    assert encode(_Serialised(s="abc"), src="t", seq=1, ts_ns=1).endswith(b"\xa3ABC")
+    assert why_not_compiled(_Positive) is None
+    assert _agree(_Positive, _raw(_Positive.KIND, 1, {"n": 0})) == "pydantic"
+    assert _agree(_Positive, _raw(_Positive.KIND, 1, {"n": 1})) == "compiled"
