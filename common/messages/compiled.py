@@ -11,17 +11,17 @@ query, `docs/benchmarks.md`, "deliberation").
 
 Two rules keep it exactly as strict as the pydantic path:
 
-- **It only ever accepts.** A payload it does not decode, for any reason (out of bounds, a type
-  pydantic would coerce, another version, trailing bytes, an envelope with keys of its own,
+- **It only ever accepts.** A payload it does not decode, for any reason (out of bounds, a value
+  pydantic would convert and msgspec not, such as 3.0 for an integer, another version, trailing bytes, an envelope with keys of its own,
   whose values msgspec would skip unchecked), goes to the pydantic path, which accepts it or
   names what is wrong as it always has. So every error is still pydantic's.
 - **What it cannot translate, it does not compile.** A model with a validator function or a
   serializer, an alias, a nested model, a computed field, a map with a minimum length (msgspec
-  counts a duplicate key twice), a config option other than ``allow_inf_nan`` and ``extra``
-  (which must be ``forbid``), or any schema key not handled below, has no compiled form and
+  counts a duplicate key twice), an option in its validation config (pydantic-core's) other than
+  ``allow_inf_nan`` and ``extra`` (which must be ``forbid``; ``frozen`` is the class's, kept), or any schema key not handled below, has no compiled form and
   always takes the pydantic path.
 
-``tests/contract/test_compiled_codec.py`` checks, for every kind's example and every out-of-bounds
+``tests/contract/test_compiled_codec.py`` checks, for every compiled kind's example and every out-of-bounds
 mutation of it, and for a seeded fuzz of type swaps, that the two paths agree: the same message,
 the same envelope, the same bytes. (A review's differential fuzz of 1.2 million payloads found
 the envelope's extra keys, the map minimum and the serializer; each has its test.)
@@ -142,7 +142,8 @@ def _struct_for(model: type[Message]) -> type[msgspec.Struct]:
         raise NotCompilable(f"{model.__name__} is not the registered model of {model.KIND!r} v{model.VERSION}")
     schema = model.__pydantic_core_schema__
     if schema.get("type") != "model" or schema.get("custom_init") or schema.get("root_model"):
-        raise NotCompilable(f"a {schema.get('type')} schema (a validator, a custom init or a root model)")
+        raise NotCompilable(f"a {schema.get('type')} schema (recursive types such as free JSON-like values, "
+                            "a validator, a custom init or a root model)")
     if set(schema) - _MODEL_KEYS:  # a model serializer, a post-init hook
         raise NotCompilable(f"model schema keys {sorted(set(schema) - _MODEL_KEYS)}")
     config = schema.get("config", {})
