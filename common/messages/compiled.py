@@ -11,20 +11,21 @@ query, `docs/benchmarks.md`, "deliberation").
 
 Two rules keep it exactly as strict as the pydantic path:
 
-- **It only ever accepts.** A payload it does not decode, for any reason (out of bounds, a value
-  pydantic would convert and msgspec not, such as 3.0 for an integer, another version, trailing bytes, an envelope with keys of its own,
-  whose values msgspec would skip unchecked), goes to the pydantic path, which accepts it or
-  names what is wrong as it always has. So every error is still pydantic's.
+- **It only ever accepts.** A payload it does not decode, for any reason (out of bounds, a
+  value pydantic would convert and msgspec not, such as 3.0 for an integer, another version,
+  trailing bytes, an envelope with keys of its own, whose values msgspec would skip unchecked),
+  goes to the pydantic path, which accepts it or names what is wrong as it always has. So every
+  error is still pydantic's.
 - **What it cannot translate, it does not compile.** A model with a validator function or a
   serializer, an alias, a nested model, a computed field, a map with a minimum length (msgspec
-  counts a duplicate key twice), an option in its validation config (pydantic-core's) other than
-  ``allow_inf_nan`` and ``extra`` (which must be ``forbid``; ``frozen`` is the class's, kept), or any schema key not handled below, has no compiled form and
-  always takes the pydantic path.
+  counts a duplicate key twice), an option in its validation config (pydantic-core's) other
+  than ``allow_inf_nan`` and ``extra`` (which must be ``forbid``; ``frozen`` is the class's and
+  kept), or any schema key not handled below, has no compiled form and always takes the
+  pydantic path.
 
-``tests/contract/test_compiled_codec.py`` checks, for every compiled kind's example and every out-of-bounds
-mutation of it, and for a seeded fuzz of type swaps, that the two paths agree: the same message,
-the same envelope, the same bytes. (A review's differential fuzz of 1.2 million payloads found
-the envelope's extra keys, the map minimum and the serializer; each has its test.)
+``tests/contract/test_compiled_codec.py`` checks, for every compiled kind's example and every
+out-of-bounds mutation of it, and for a seeded fuzz of type swaps, that the two paths agree: the
+same message, the same envelope, the same bytes.
 
 A decoded message is a true instance of its model, built without validating again. It differs
 from a validated one in one respect only: ``model_fields_set`` holds every field (nothing in
@@ -33,7 +34,6 @@ Brian reads it).
 
 from __future__ import annotations
 
-import logging
 import sys
 from typing import Annotated, Any, Literal, Optional, Union
 
@@ -52,7 +52,6 @@ _MAX_FLOAT = sys.float_info.max
 _CONFIG_KEYS = frozenset({"title", "allow_inf_nan", "extra_fields_behavior"})
 _MODEL_KEYS = frozenset({"type", "cls", "config", "custom_init", "metadata", "ref", "root_model", "schema"})
 _setattr = object.__setattr__
-log = logging.getLogger(__name__)
 
 
 class NotCompilable(Exception):
@@ -127,8 +126,7 @@ def _field_type(schema: dict[str, Any], allow_inf_nan: bool) -> Any:
             raise NotCompilable("a map with a minimum length")
         keys = _field_type(schema["keys_schema"], allow_inf_nan)
         values = _field_type(schema["values_schema"], allow_inf_nan)
-        return _annotated(dict[keys, values],  # type: ignore[valid-type]
-                          _meta(min_length=schema.get("min_length"), max_length=schema.get("max_length")))
+        return _annotated(dict[keys, values], _meta(max_length=schema.get("max_length")))  # type: ignore[valid-type]
     if t == "union":
         _known(schema, {"choices"})
         choices = [c[0] if isinstance(c, tuple) else c for c in schema["choices"]]
@@ -226,30 +224,31 @@ _ENCODER = msgspec.msgpack.Encoder()
 _CODECS: dict[type[Message], CompiledCodec | None] = {}
 
 
+def _compile(model: type[Message]) -> CompiledCodec | str:
+    """``model``'s compiled codec, or why it has none."""
+    try:
+        return CompiledCodec(model)
+    except NotCompilable as exc:
+        return str(exc)
+    except Exception as exc:  # noqa: BLE001 - msgspec refused the translation (a non-empty mutable default)
+        return f"{type(exc).__name__}: {exc}"
+
+
 def codec_for(model: type[Message]) -> CompiledCodec | None:
     """The compiled codec of ``model`` (made once), or None if it has none."""
     try:
         return _CODECS[model]
     except KeyError:
         pass
-    try:
-        codec: CompiledCodec | None = CompiledCodec(model)
-    except NotCompilable:
-        codec = None
-    except Exception:  # noqa: BLE001 - msgspec refused the translation (a non-empty mutable default)
-        log.debug("no compiled codec for %s", model.__name__, exc_info=True)
-        codec = None
-    _CODECS[model] = codec
+    made = _compile(model)
+    codec = _CODECS[model] = made if isinstance(made, CompiledCodec) else None
     return codec
 
 
 def why_not_compiled(model: type[Message]) -> str | None:
     """Why ``model`` has no compiled codec (None if it has one); for tests and docs."""
-    try:
-        CompiledCodec(model)
-    except Exception as exc:  # noqa: BLE001 - NotCompilable, or what msgspec refused
-        return f"{exc}" if isinstance(exc, NotCompilable) else f"{type(exc).__name__}: {exc}"
-    return None
+    made = _compile(model)
+    return None if isinstance(made, CompiledCodec) else made
 
 
 def encode_envelope(envelope: dict[str, Any]) -> bytes:
